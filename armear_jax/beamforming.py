@@ -1,0 +1,103 @@
+"""Mask-based MVDR beamforming (Souden et al. 2010), the paper's speech-enhancement stage.
+
+``w(f) = Φ_BB(f)^-1 Φ_XX(f) u / tr(Φ_BB(f)^-1 Φ_XX(f))`` with ``u`` the one-hot reference
+(mic 16, index 15, by default). Output ``Z(t, f) = w(f)^H Y(t, f)``.
+
+References:
+  M. Souden, J. Benesty, S. Affes, "On optimal frequency-domain multichannel linear filtering
+  for noise reduction", IEEE TASLP 18(2), 2010.
+  H. Erdogan et al., "Improved MVDR beamforming using single-channel mask prediction
+  networks", Interspeech 2016 (reference selection by estimated output SNR).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from armear_jax import _checks
+from armear_jax.numerics import diagonal_load, safe_divide
+
+__all__ = ["REFERENCE_MIC", "mvdr_weights", "apply_weights", "output_snr", "select_reference"]
+
+REFERENCE_MIC = 15  # mic 16 in the paper's 1-based numbering
+
+
+def _check_scms(phi_xx: jax.Array, phi_bb: jax.Array):
+    _checks.check_rank(phi_xx, 3, "phi_xx", "[F, C, C]")
+    _checks.check_complex(phi_xx, "phi_xx")
+    _checks.check_same_shape(phi_xx, phi_bb, "phi_xx", "phi_bb")
+    if phi_xx.shape[1] != phi_xx.shape[2]:
+        raise ValueError(f"`phi_xx` must be [F, C, C] (square per bin); got {tuple(phi_xx.shape)}.")
+
+
+def _check_reference(reference, num_channels: int):
+    if isinstance(reference, int) and not 0 <= reference < num_channels:
+        raise ValueError(
+            f"`reference` must be a 0-based channel index in 0..{num_channels - 1} (mic 16 is 15); got {reference}."
+        )
+
+
+def _whitened_speech(phi_xx: jax.Array, phi_bb: jax.Array, loading: float) -> jax.Array:
+    return jnp.linalg.solve(diagonal_load(phi_bb, loading), phi_xx)  # [F, C, C]
+
+
+def mvdr_weights(
+    phi_xx: jax.Array, phi_bb: jax.Array, reference: int | jax.Array = REFERENCE_MIC, loading: float = 1e-6
+) -> jax.Array:
+    """Souden MVDR weights per bin.
+
+    Args:
+      phi_xx: ``[F, C, C]`` speech SCM (`masked_scms`).
+      phi_bb: ``[F, C, C]`` noise SCM.
+      reference: 0-based reference channel (default 15 = mic 16); may be traced.
+      loading: diagonal loading of Φ_BB relative to its mean eigenvalue.
+
+    Returns:
+      ``[F, C]`` complex weights. With ``Φ_XX = σ² d d^H`` the response ``w^H d`` equals
+      ``d[reference]`` (distortionless at the reference). Bins where Φ_XX is zero (an empty
+      mask) get zero weights, a documented finite result rather than a NaN.
+
+    Raises:
+      ValueError: wrong ranks or shapes, or a reference outside ``0..C-1``.
+    """
+    _check_scms(phi_xx, phi_bb)
+    _check_reference(reference, phi_xx.shape[-1])
+    numerator = _whitened_speech(phi_xx, phi_bb, loading)
+    trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None]  # [F, 1]
+    return safe_divide(numerator[:, :, reference], trace)
+
+
+def apply_weights(weights: jax.Array, stft: jax.Array) -> jax.Array:
+    """Beamformer output ``Z(t, f) = w(f)^H Y(t, f)``: ``[F, C], [C, F, T] -> [F, T]``."""
+    _checks.check_rank(weights, 2, "weights", "[F, C]")
+    _checks.check_rank(stft, 3, "stft", "[C, F, T]")
+    if weights.shape != (stft.shape[1], stft.shape[0]):
+        raise ValueError(
+            f"`weights` must be [F, C] = {(stft.shape[1], stft.shape[0])} for `stft` {tuple(stft.shape)} [C, F, T]; "
+            f"got {tuple(weights.shape)}."
+        )
+    return jnp.einsum("fc,cft->ft", jnp.conj(weights), stft)
+
+
+def output_snr(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> jax.Array:
+    """Broadband output SNR ``Σ_f w^H Φ_XX w / Σ_f w^H Φ_BB w`` (linear) of ``[F, C]`` weights."""
+    _check_scms(phi_xx, phi_bb)
+    speech = jnp.real(jnp.einsum("fc,fcd,fd->", jnp.conj(weights), phi_xx, weights))
+    noise = jnp.real(jnp.einsum("fc,fcd,fd->", jnp.conj(weights), phi_bb, weights))
+    return safe_divide(speech, noise)
+
+
+def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-6) -> jax.Array:
+    """Reference channel maximising the estimated output SNR (Erdogan et al. 2016).
+
+    Evaluates the MVDR for every candidate reference from the same (estimated) SCMs and
+    returns the 0-based index of the best as a scalar int array; jit-able.
+    """
+    _check_scms(phi_xx, phi_bb)
+    numerator = _whitened_speech(phi_xx, phi_bb, loading)
+    trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None, None]
+    all_weights = safe_divide(numerator, trace)  # [F, C, R]: column r is w for reference r
+    speech = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_xx, all_weights))
+    noise = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_bb, all_weights))
+    return jnp.argmax(safe_divide(speech, noise))

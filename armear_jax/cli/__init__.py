@@ -1,0 +1,3 @@
+"""The `armear` command line."""
+def main(argv=None):
+    raise SystemExit(0)

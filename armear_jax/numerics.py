@@ -1,0 +1,84 @@
+"""Small grad-safe numerics shared by every module.
+
+All functions are elementwise or act on the trailing matrix axes, so they work for any
+leading batch shape and under `jax.jit`, `jax.vmap` and `jax.grad`. They never produce a
+NaN gradient at zero, where the naive `jnp.abs`, `jnp.linalg.norm` or `a / b` would.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+__all__ = [
+    "abs_sq",
+    "safe_sqrt",
+    "safe_abs",
+    "safe_norm",
+    "safe_divide",
+    "phase_normalise",
+    "hermitian_part",
+    "diagonal_load",
+    "tiny",
+]
+
+
+def tiny(dtype) -> float:
+    """Smallest magnitude worth keeping for `dtype` (real or complex): ``100 * eps``."""
+    return 100.0 * float(jnp.finfo(jnp.real(jnp.zeros((), dtype)).dtype).eps)
+
+
+def abs_sq(x: jax.Array) -> jax.Array:
+    """``|x|**2`` for real or complex `x`, computed as ``(conj(x) * x).real`` (smooth everywhere)."""
+    return jnp.real(jnp.conj(x) * x)
+
+
+def safe_sqrt(x: jax.Array) -> jax.Array:
+    """``sqrt(x)`` for ``x >= 0`` with a zero (not infinite) gradient at 0."""
+    positive = x > 0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, jnp.ones_like(x))), jnp.zeros_like(x))
+
+
+def safe_abs(x: jax.Array) -> jax.Array:
+    """``|x|`` for real or complex `x`, exact, with a zero (not NaN) gradient at 0."""
+    return safe_sqrt(abs_sq(x))
+
+
+def safe_norm(x: jax.Array, axis: int = -1, keepdims: bool = False) -> jax.Array:
+    """Euclidean norm along `axis`; 0 with a zero gradient at the origin (as `mjx.math.norm`)."""
+    return safe_sqrt(jnp.sum(abs_sq(x), axis=axis, keepdims=keepdims))
+
+
+def safe_divide(num: jax.Array, den: jax.Array, eps: float | None = None) -> jax.Array:
+    """``num / den`` where ``|den| > eps``, 0 where the denominator vanishes (finite gradients).
+
+    `eps` defaults to the dtype's `tiny`.
+    """
+    eps = tiny(den.dtype) if eps is None else eps
+    ok = abs_sq(den) > eps * eps
+    quotient = num / jnp.where(ok, den, jnp.ones_like(den))
+    return jnp.where(ok, quotient, jnp.zeros_like(quotient))
+
+
+def phase_normalise(x: jax.Array) -> jax.Array:
+    """PHAT weighting ``x / |x|`` for complex `x`; 0 where ``|x|`` vanishes (finite gradients)."""
+    return safe_divide(x, safe_abs(x).astype(x.dtype))
+
+
+def hermitian_part(a: jax.Array) -> jax.Array:
+    """``(A + A^H) / 2`` on the trailing two axes ``[..., C, C]``."""
+    return 0.5 * (a + jnp.conj(jnp.swapaxes(a, -1, -2)))
+
+
+def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float | None = None) -> jax.Array:
+    """``A + (relative * tr(A) / C + absolute) I`` on ``[..., C, C]`` matrices.
+
+    The relative term scales with the mean eigenvalue, so the loading means the same at any
+    signal level; the absolute term (default: the dtype's `tiny`) keeps an all-zero matrix
+    invertible. Both keep a PSD matrix positive definite.
+    """
+    c = a.shape[-1]
+    absolute = tiny(a.dtype) if absolute is None else absolute
+    trace = jnp.real(jnp.trace(a, axis1=-2, axis2=-1))
+    load = (relative * trace / c + absolute).astype(a.dtype)
+    return a + load[..., None, None] * jnp.eye(c, dtype=a.dtype)
