@@ -65,7 +65,7 @@ def mvdr_weights(
     _check_reference(reference, phi_xx.shape[-1])
     numerator = _whitened_speech(phi_xx, phi_bb, loading)
     trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None]  # [F, 1]
-    return safe_divide(numerator[:, :, reference], trace)
+    return safe_divide(numerator[:, :, reference], jnp.broadcast_to(trace, numerator.shape[:2]))
 
 
 def apply_weights(weights: jax.Array, stft: jax.Array) -> jax.Array:
@@ -97,7 +97,7 @@ def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-6
     _check_scms(phi_xx, phi_bb)
     numerator = _whitened_speech(phi_xx, phi_bb, loading)
     trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None, None]
-    all_weights = safe_divide(numerator, trace)  # [F, C, R]: column r is w for reference r
+    all_weights = safe_divide(numerator, jnp.broadcast_to(trace, numerator.shape))  # [F, C, R]: column r is w for reference r
     speech = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_xx, all_weights))
     noise = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_bb, all_weights))
     return jnp.argmax(safe_divide(speech, noise))

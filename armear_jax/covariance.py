@@ -57,7 +57,7 @@ def masked_scms(stft: jax.Array, masks: jax.Array) -> tuple[jax.Array, jax.Array
     [(257, 4, 4), (257, 4, 4)]
     """
     _check_stft_and_mask(stft, masks, "[C, F, T]", 3)
-    masks = masks.astype(stft.real.dtype)
+    masks = masks.astype(stft.dtype)
     speech = masks * stft
     noise = (1.0 - masks) * stft
     phi_xx = jnp.einsum("cft,dft->fcd", speech, jnp.conj(speech))
@@ -95,7 +95,7 @@ def online_scm_update(
       The updated `OnlineScmState`.
     """
     outer = jnp.einsum("cf,df->fcd", frame, jnp.conj(frame))
-    m = mask.astype(frame.real.dtype)[:, None, None]
+    m = mask.astype(frame.dtype)[:, None, None]
     return OnlineScmState(
         phi_xx=(1.0 - alpha) * state.phi_xx + alpha * m * outer,
         phi_bb=(1.0 - alpha) * state.phi_bb + alpha * (1.0 - m) * outer,

@@ -228,7 +228,7 @@ def local_grid(center: jax.Array, radius_deg: float = 3.0, num: int = 25) -> jax
     e2 = jnp.cross(center, e1)
     offsets = jnp.tan(jnp.deg2rad(jnp.linspace(-radius_deg, radius_deg, num, dtype=center.dtype)))
     a, b = jnp.meshgrid(offsets, offsets, indexing="ij")
-    points = center + a.reshape(-1, 1) * e1 + b.reshape(-1, 1) * e2
+    points = center[None, :] + a.reshape(-1, 1) * e1[None, :] + b.reshape(-1, 1) * e2[None, :]
     return points / jnp.linalg.norm(points, axis=-1, keepdims=True)
 
 

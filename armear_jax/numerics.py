@@ -81,4 +81,5 @@ def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float | None =
     absolute = tiny(a.dtype) if absolute is None else absolute
     trace = jnp.real(jnp.trace(a, axis1=-2, axis2=-1))
     load = (relative * trace / c + absolute).astype(a.dtype)
-    return a + load[..., None, None] * jnp.eye(c, dtype=a.dtype)
+    eye = jnp.broadcast_to(jnp.eye(c, dtype=a.dtype), a.shape)
+    return a + load[..., None, None] * eye

@@ -110,7 +110,7 @@ def _stft(signal: jax.Array, config: StftConfig) -> jax.Array:
     half = config.n_fft // 2
     total = idx[-1, -1] + 1
     padded = jnp.pad(signal, ((0, 0), (half, total - n - half)))
-    frames = padded[:, idx] * jnp.asarray(config.window, dtype=signal.dtype)  # [C, T, n_fft]
+    frames = padded[:, idx] * jnp.asarray(config.window, dtype=signal.dtype)[None, None, :]  # [C, T, n_fft]
     return jnp.swapaxes(jnp.fft.rfft(frames, axis=-1), -1, -2)  # [C, F, T]
 
 
@@ -140,7 +140,7 @@ def stft(signal: jax.Array, config: StftConfig = DEFAULT) -> jax.Array:
 @functools.partial(jax.jit, static_argnames=("config", "length"))
 def _istft(spec: jax.Array, config: StftConfig, length: int) -> jax.Array:
     frames = jnp.fft.irfft(jnp.swapaxes(spec, -1, -2), n=config.n_fft, axis=-1)  # [C, T, n_fft]
-    frames = frames * jnp.asarray(config.window, dtype=frames.dtype)
+    frames = frames * jnp.asarray(config.window, dtype=frames.dtype)[None, None, :]
     t = spec.shape[-1]
     total = (t - 1) * config.hop + config.n_fft
     idx = np.arange(t)[:, None] * config.hop + np.arange(config.n_fft)[None, :]
@@ -149,7 +149,7 @@ def _istft(spec: jax.Array, config: StftConfig, length: int) -> jax.Array:
     out = jnp.zeros((spec.shape[0], total), frames.dtype).at[:, idx].add(frames)
     half = config.n_fft // 2
     inverse_norm = 1.0 / norm[half : half + length]
-    return out[:, half : half + length] * jnp.asarray(inverse_norm, dtype=frames.dtype)
+    return out[:, half : half + length] * jnp.asarray(inverse_norm, dtype=frames.dtype)[None, :]
 
 
 def istft(spec: jax.Array, length: int | None = None, config: StftConfig = DEFAULT) -> jax.Array:

@@ -81,18 +81,19 @@ def speech_like(key: jax.Array, num_samples: int, sample_rate: float = SAMPLE_RA
     time and frequency like speech, which is what masks and whitening need.
     """
     k_f0, k_gate, k_noise, k_phase = jax.random.split(key, 4)
-    t = jnp.arange(num_samples) / sample_rate
-    f0 = 160.0 + 60.0 * jnp.sin(2 * jnp.pi * 0.7 * t + jax.random.uniform(k_f0, (), maxval=6.28))
+    dt = jnp.float32
+    t = jnp.arange(num_samples, dtype=dt) / sample_rate
+    f0 = 160.0 + 60.0 * jnp.sin(2 * jnp.pi * 0.7 * t + jax.random.uniform(k_f0, (), dt, maxval=6.28))
     phase0 = 2 * jnp.pi * jnp.cumsum(f0) / sample_rate
-    harmonics = jnp.arange(1, 31)
-    offsets = jax.random.uniform(k_phase, (30,), maxval=2 * jnp.pi)
-    amplitudes = harmonics ** -2.0
-    alive = (harmonics[None, :] * f0[:, None]) < 0.45 * sample_rate
-    voiced = jnp.sum(alive * amplitudes * jnp.sin(harmonics * phase0[:, None] + offsets), axis=-1)
-    syllable_rate = 3.0 + 3.0 * jax.random.uniform(k_gate, ())
+    harmonics = jnp.arange(1, 31, dtype=dt)
+    offsets = jax.random.uniform(k_phase, (30,), dt, maxval=2 * jnp.pi)
+    amplitudes = harmonics**-2.0
+    alive = ((harmonics[None, :] * f0[:, None]) < 0.45 * sample_rate).astype(dt)
+    voiced = jnp.sum(alive * amplitudes[None, :] * jnp.sin(harmonics[None, :] * phase0[:, None] + offsets[None, :]), -1)
+    syllable_rate = 3.0 + 3.0 * jax.random.uniform(k_gate, (), dt)
     gate = jnp.clip(jnp.sin(2 * jnp.pi * syllable_rate * t) * 1.5 - 0.3, 0.0, 1.0)
-    pause = (jnp.sin(2 * jnp.pi * 0.45 * t) > -0.5).astype(t.dtype)
-    fricative = 0.05 * jax.random.normal(k_noise, (num_samples,)) * (gate < 0.2) * pause
+    pause = (jnp.sin(2 * jnp.pi * 0.45 * t) > -0.5).astype(dt)
+    fricative = 0.05 * jax.random.normal(k_noise, (num_samples,), dt) * (gate < 0.2).astype(dt) * pause
     out = voiced * gate * pause + fricative
     return (out / jnp.sqrt(jnp.mean(out**2))).astype(jnp.float32)
 

@@ -1,3 +1,33 @@
-"""The `armear` command line."""
-def main(argv=None):
-    raise SystemExit(0)
+"""The `armear` command line: an edge of the toolkit (I/O, plotting, progress).
+
+Subcommands are imported lazily so `armear --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+# name -> (module, help); each module defines `add_arguments(parser)` and `run(args) -> int`.
+SUBCOMMANDS = {
+    "demo": ("armear_jax.cli.demo", "localise and enhance a synthetic 16-channel scene; write figures and a report"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="armear", description="Robot audition with a reconfigurable microphone array.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        sub_parser = sub.add_parser(name, help=help_text, description=help_text)
+        sub_parser.set_defaults(_module=module_name)
+        importlib.import_module(module_name).add_arguments(sub_parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    return importlib.import_module(args._module).run(args)

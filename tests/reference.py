@@ -1,0 +1,92 @@
+"""Plain NumPy loop references, written for clarity, never for speed.
+
+Each mirrors one library function with explicit loops over channels, bins, frames and
+pairs, so a vectorisation or sign error in the JAX code shows up as a mismatch.
+"""
+
+import numpy as np
+
+
+def irm(speech, noise):
+    c, f, t = speech.shape
+    out = np.zeros((c, f, t))
+    for k in range(c):
+        for i in range(f):
+            for j in range(t):
+                x, b = abs(speech[k, i, j]), abs(noise[k, i, j])
+                out[k, i, j] = 0.0 if x + b == 0 else min(max(x / (x + b), 0.0), 1.0)
+    return out
+
+
+def masked_scms(stft, masks):
+    c, f, t = stft.shape
+    phi_xx = np.zeros((f, c, c), complex)
+    phi_bb = np.zeros((f, c, c), complex)
+    for i in range(f):
+        for j in range(t):
+            x = masks[:, i, j] * stft[:, i, j]
+            b = (1 - masks[:, i, j]) * stft[:, i, j]
+            phi_xx[i] += np.outer(x, x.conj())
+            phi_bb[i] += np.outer(b, b.conj())
+    return phi_xx, phi_bb
+
+
+def online_scms(stft, mask, alpha):
+    c, f, t = stft.shape
+    phi_xx = np.zeros((f, c, c), complex)
+    phi_bb = np.zeros((f, c, c), complex)
+    out_xx, out_bb = [], []
+    for j in range(t):
+        for i in range(f):
+            r = np.outer(stft[:, i, j], stft[:, i, j].conj())
+            phi_xx[i] = (1 - alpha) * phi_xx[i] + alpha * mask[i, j] * r
+            phi_bb[i] = (1 - alpha) * phi_bb[i] + alpha * (1 - mask[i, j]) * r
+        out_xx.append(phi_xx.copy())
+        out_bb.append(phi_bb.copy())
+    return np.array(out_xx), np.array(out_bb)
+
+
+def srp_power(cross, mic_positions, directions, freqs, c=343.0):
+    """E(θ) = Σ_{u≠v} Σ_f Re[exp(-j2πf (r_u - r_v)·θ/c) φ̃_uv(f)] / (2 P F), φ̃ = φ/|φ|.
+
+    `cross`: [F, C, C] cross-spectra (not necessarily Hermitian) on the bins `freqs`.
+    """
+    nf, nc, _ = cross.shape
+    out = np.zeros(len(directions))
+    for g, theta in enumerate(directions):
+        total = 0.0
+        for u in range(nc):
+            for v in range(nc):
+                if u == v:
+                    continue
+                tau = (mic_positions[u] - mic_positions[v]) @ theta / c
+                for i in range(nf):
+                    phi = cross[i, u, v]
+                    phi = phi / abs(phi) if abs(phi) > 0 else 0.0
+                    total += (np.exp(-2j * np.pi * freqs[i] * tau) * phi).real
+        out[g] = total / (nc * (nc - 1) * nf)
+    return out
+
+
+def mvdr(phi_xx, phi_bb, ref, loading):
+    f, c, _ = phi_xx.shape
+    w = np.zeros((f, c), complex)
+    for i in range(f):
+        load = loading * np.trace(phi_bb[i]).real / c + 100 * np.finfo(float).eps
+        num = np.linalg.solve(phi_bb[i] + load * np.eye(c), phi_xx[i])
+        w[i] = num[:, ref] / np.trace(num)
+    return w
+
+
+def output_snr(w, phi_xx, phi_bb):
+    s = sum((w[i].conj() @ phi_xx[i] @ w[i]).real for i in range(len(w)))
+    n = sum((w[i].conj() @ phi_bb[i] @ w[i]).real for i in range(len(w)))
+    return s / n
+
+
+def si_sdr(estimate, reference):
+    estimate = estimate - estimate.mean()
+    reference = reference - reference.mean()
+    alpha = np.dot(estimate, reference) / np.dot(reference, reference)
+    target = alpha * reference
+    return 10 * np.log10(np.sum(target**2) / np.sum((target - estimate) ** 2))
