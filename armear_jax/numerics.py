@@ -19,7 +19,6 @@ __all__ = [
     "phase_normalise",
     "hermitian_part",
     "diagonal_load",
-    "tiny",
 ]
 
 

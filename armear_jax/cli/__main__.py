@@ -1,0 +1,3 @@
+from armear_jax.cli import main
+
+raise SystemExit(main())

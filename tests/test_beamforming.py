@@ -1,0 +1,99 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import armear_jax as aj
+from tests import reference
+from tests.conftest import random_stft
+
+
+def _random_psd(rng, f=7, c=5, rank=None):
+    rank = c + 2 if rank is None else rank
+    a = rng.standard_normal((f, c, rank)) + 1j * rng.standard_normal((f, c, rank))
+    return a @ np.conj(np.swapaxes(a, -1, -2))
+
+
+def test_mvdr_matches_loop_reference(rng):
+    phi_xx, phi_bb = _random_psd(rng), _random_psd(rng)
+    for ref in (0, 3):
+        got = aj.mvdr_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), ref, loading=1e-4)
+        np.testing.assert_allclose(got, reference.mvdr(phi_xx, phi_bb, ref, 1e-4), atol=1e-10)
+
+
+@pytest.mark.parametrize("dtype", [np.complex64, np.complex128])
+def test_mvdr_is_distortionless_on_rank_one_speech(rng, dtype):
+    d = rng.standard_normal((9, 6)) + 1j * rng.standard_normal((9, 6))
+    phi_xx = (3.0 * np.einsum("fc,fd->fcd", d, d.conj())).astype(dtype)
+    phi_bb = _random_psd(rng, f=9, c=6).astype(dtype)
+    w = aj.mvdr_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), reference=2, loading=0.0)
+    response = np.einsum("fc,fc->f", np.conj(np.asarray(w)), d)
+    np.testing.assert_allclose(response, d[:, 2], rtol=2e-3 if dtype == np.complex64 else 1e-9)
+
+
+def test_output_sinr_beats_every_single_mic():
+    mics = aj.example_array(jnp.float64)
+    n = 16000
+    rng = np.random.default_rng(7)
+    speech = aj.point_source(jnp.asarray(rng.standard_normal(n)), mics, jnp.array([1.2, 0.8, 1.1]))
+    interferer = aj.point_source(jnp.asarray(rng.standard_normal(n)), mics, jnp.array([-1.5, -1.0, 0.7]))
+    noise = 3.0 * interferer + 0.01 * jnp.asarray(rng.standard_normal((16, n)))
+    spec_x, spec_b = aj.stft(speech), aj.stft(noise)
+    phi_xx = jnp.einsum("cft,dft->fcd", spec_x, jnp.conj(spec_x))
+    phi_bb = jnp.einsum("cft,dft->fcd", spec_b, jnp.conj(spec_b))
+    w = aj.mvdr_weights(phi_xx, phi_bb)
+    per_bin_out = jnp.real(jnp.einsum("fc,fcd,fd->f", jnp.conj(w), phi_xx, w)) / jnp.real(
+        jnp.einsum("fc,fcd,fd->f", jnp.conj(w), phi_bb, w))
+    per_bin_mics = jnp.real(jnp.diagonal(phi_xx, axis1=1, axis2=2)) / jnp.real(jnp.diagonal(phi_bb, axis1=1, axis2=2))
+    assert np.all(np.asarray(per_bin_out)[1:] >= np.asarray(per_bin_mics).max(axis=1)[1:] * (1 - 1e-6))
+    broadband_mics = np.asarray(jnp.sum(jnp.real(jnp.diagonal(phi_xx, axis1=1, axis2=2)), 0) / jnp.sum(
+        jnp.real(jnp.diagonal(phi_bb, axis1=1, axis2=2)), 0))
+    assert float(aj.output_snr(w, phi_xx, phi_bb)) > 10 * broadband_mics.max()
+
+
+def test_reference_selection_matches_loop_reference(rng):
+    phi_xx, phi_bb = _random_psd(rng, rank=2), _random_psd(rng)
+    snrs = [reference.output_snr(reference.mvdr(phi_xx, phi_bb, r, 1e-6), phi_xx, phi_bb) for r in range(5)]
+    assert int(aj.select_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb))) == int(np.argmax(snrs))
+    w = aj.mvdr_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 1)
+    assert float(aj.output_snr(w, jnp.asarray(phi_xx), jnp.asarray(phi_bb))) == pytest.approx(snrs[1], rel=1e-8)
+
+
+def test_empty_mask_and_singular_scms_give_finite_weights(rng):
+    y = jnp.asarray(random_stft(rng, c=4))
+    phi_xx, phi_bb = aj.masked_scms(y, jnp.zeros(y.shape))  # empty speech mask
+    w = aj.mvdr_weights(phi_xx, phi_bb, 0)
+    assert np.all(np.asarray(w) == 0)
+    phi_xx, phi_bb = aj.masked_scms(y, jnp.ones(y.shape))  # zero noise SCM
+    assert np.all(np.isfinite(np.asarray(aj.mvdr_weights(phi_xx, phi_bb, 0))))
+    zeros = jnp.zeros((5, 3, 3), jnp.complex64)
+    assert np.all(np.asarray(aj.mvdr_weights(zeros, zeros, 0)) == 0)
+
+
+def test_apply_jit_vmap_and_grad(rng):
+    y = jnp.asarray(np.stack([random_stft(rng, c=4) for _ in range(3)]))
+    m = jnp.asarray(rng.uniform(size=y.shape))
+
+    def enhance(spec, masks):
+        phi_xx, phi_bb = aj.masked_scms(spec, masks)
+        return aj.apply_weights(aj.mvdr_weights(phi_xx, phi_bb, 3), spec)
+
+    batched = jax.vmap(enhance)(y, m)
+    np.testing.assert_allclose(batched[1], enhance(y[1], m[1]), atol=1e-10)
+    np.testing.assert_allclose(jax.jit(enhance)(y[0], m[0]), enhance(y[0], m[0]), atol=1e-10)
+    loss = lambda spec, masks: jnp.sum(aj.safe_abs(enhance(spec, masks)))  # noqa: E731
+    for spec, masks in [(jnp.zeros_like(y[0]), m[0]), (y[0], jnp.zeros_like(m[0])), (y[0], jnp.ones_like(m[0]))]:
+        grads = jax.grad(loss, argnums=(0, 1))(spec, masks)
+        assert all(np.all(np.isfinite(g)) for g in grads)
+
+
+def test_bad_input(rng):
+    phi = jnp.asarray(_random_psd(rng))
+    with pytest.raises(ValueError, match=r"0-based channel index in 0..4.*got 16"):
+        aj.mvdr_weights(phi, phi, 16)
+    with pytest.raises(ValueError, match=r"\[F, C, C\].*got shape \(5, 5\)"):
+        aj.mvdr_weights(phi[0], phi[0])
+    with pytest.raises(ValueError, match="same shape"):
+        aj.mvdr_weights(phi, phi[:, :4, :4])
+    with pytest.raises(ValueError, match=r"\[F, C\] = \(33, 4\).*got \(4, 33\)"):
+        aj.apply_weights(jnp.ones((4, 33), jnp.complex64), jnp.asarray(random_stft(rng, c=4)))

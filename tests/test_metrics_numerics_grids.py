@@ -1,0 +1,83 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import armear_jax as aj
+from tests import reference
+
+
+def test_si_sdr_matches_reference_and_is_scale_invariant(rng):
+    s = rng.standard_normal(4000)
+    e = s + 0.3 * rng.standard_normal(4000)
+    assert float(aj.si_sdr(jnp.asarray(e), jnp.asarray(s))) == pytest.approx(reference.si_sdr(e, s), abs=1e-9)
+    assert float(aj.si_sdr(jnp.asarray(5 * e), jnp.asarray(s))) == pytest.approx(reference.si_sdr(e, s), abs=1e-9)
+    mix = s + rng.standard_normal(4000)
+    improvement = aj.si_sdr_improvement(jnp.asarray(e), jnp.asarray(mix), jnp.asarray(s))
+    assert float(improvement) == pytest.approx(reference.si_sdr(e, s) - reference.si_sdr(mix, s), abs=1e-9)
+    batched = jax.vmap(aj.si_sdr)(jnp.stack([jnp.asarray(e), jnp.asarray(mix)]), jnp.stack([jnp.asarray(s)] * 2))
+    assert float(batched[1]) == pytest.approx(reference.si_sdr(mix, s), abs=1e-9)
+
+
+def test_si_sdr_is_finite_on_silence():
+    zeros = jnp.zeros(1000)
+    assert np.isfinite(float(aj.si_sdr(zeros, zeros)))
+    grad = jax.grad(aj.si_sdr, argnums=(0, 1))(zeros, zeros)
+    assert all(np.all(np.isfinite(g)) for g in grad)
+
+
+def test_word_error_rate_normalises_clips_and_weights():
+    per, mean = aj.word_error_rate(["Hello, World!", "move the arm left"], ["hello world", "move the arm right"])
+    np.testing.assert_allclose(per, [0.0, 0.25])
+    assert mean == pytest.approx(1 / 6)
+    per, mean = aj.word_error_rate("stop", "please do not stop now at all")
+    assert per[0] == 1.0 and mean == 1.0  # 6 insertions clip at 100 %
+    assert aj.normalise_text("It's  the ROBOT's arm.") == "it's the robot's arm"
+    with pytest.raises(ValueError, match="2 references but 1 hypotheses"):
+        aj.word_error_rate(["a", "b"], ["a"])
+    with pytest.raises(ValueError, match="no words"):
+        aj.word_error_rate(["..."], ["a"])
+    assert aj.weighted_mean([10.0, 20.0], [1.0, 3.0]) == 17.5
+    with pytest.raises(ValueError, match="positive sum"):
+        aj.weighted_mean([1.0], [0.0])
+
+
+@pytest.mark.parametrize("fn", [aj.safe_abs, aj.safe_norm, aj.phase_normalise, lambda x: aj.safe_divide(x, x)])
+def test_grad_safe_numerics_have_finite_gradients_at_zero(fn):
+    for x in (jnp.zeros(3), jnp.zeros(3, jnp.complex128)):
+        g = jax.grad(lambda v: jnp.sum(jnp.real(fn(v))))(x)
+        assert np.all(np.isfinite(g)), fn
+
+
+def test_numerics_values(rng):
+    x = rng.standard_normal(5) + 1j * rng.standard_normal(5)
+    np.testing.assert_allclose(aj.safe_abs(jnp.asarray(x)), np.abs(x))
+    np.testing.assert_allclose(aj.phase_normalise(jnp.asarray(x)), x / np.abs(x))
+    assert float(aj.safe_norm(jnp.array([3.0, 4.0]))) == 5.0
+    a = rng.standard_normal((2, 4, 4)) + 1j * rng.standard_normal((2, 4, 4))
+    h = np.asarray(aj.hermitian_part(jnp.asarray(a)))
+    np.testing.assert_allclose(h, np.conj(np.swapaxes(h, -1, -2)))
+    loaded = np.asarray(aj.diagonal_load(jnp.zeros((3, 3), jnp.complex128)))
+    assert np.linalg.eigvalsh(loaded).min() > 0
+
+
+def test_icosphere_is_near_uniform_unit_grid():
+    grid = np.asarray(aj.icosphere(4, jnp.float64))
+    assert grid.shape == (2562, 3)
+    np.testing.assert_allclose(np.linalg.norm(grid, axis=1), 1.0)
+    cosines = grid @ grid.T
+    np.fill_diagonal(cosines, -1)
+    nearest = np.rad2deg(np.arccos(cosines.max(axis=1)))
+    assert 3.0 < nearest.min() and nearest.max() / nearest.min() < 1.5
+    assert len(np.unique(np.round(grid, 9), axis=0)) == 2562
+
+
+def test_angles():
+    ring = aj.azimuth_ring(4, dtype=jnp.float64)
+    np.testing.assert_allclose(np.rad2deg(aj.azimuth(ring)), [0, 90, 180, 270], atol=1e-12)
+    v = aj.unit_vector(jnp.deg2rad(30.0), jnp.deg2rad(20.0))
+    assert float(np.rad2deg(aj.elevation(v))) == pytest.approx(20.0)
+    assert float(np.rad2deg(aj.azimuth_error(jnp.deg2rad(355.0), jnp.deg2rad(5.0)))) == pytest.approx(10.0)
+    assert float(np.rad2deg(aj.angular_error(jnp.array([1.0, 0, 0]), jnp.array([0, 2.0, 0])))) == pytest.approx(90)
+    with pytest.raises(ValueError, match=r"\[\.\.\., 3\]"):
+        aj.azimuth(jnp.ones((4, 2)))
