@@ -27,6 +27,7 @@ from armear_jax.beamforming import (
 )
 from armear_jax.covariance import (
     OnlineScmState as OnlineScmState,
+    spatial_covariance as spatial_covariance,
     masked_scms as masked_scms,
     online_scm_init as online_scm_init,
     online_scm_update as online_scm_update,

@@ -14,9 +14,9 @@ import jax
 import jax.numpy as jnp
 
 from armear_jax import _checks
-from armear_jax.numerics import hermitian_part
 
 __all__ = [
+    "spatial_covariance",
     "masked_scms",
     "OnlineScmState",
     "online_scm_init",
@@ -38,6 +38,13 @@ def _check_stft_and_mask(stft: jax.Array, mask: jax.Array, mask_layout: str, mas
         )
 
 
+def spatial_covariance(stft: jax.Array) -> jax.Array:
+    """Unweighted SCM ``Σ_t Y(t, f) Y(t, f)^H``: ``[C, F, T] -> [F, C, C]``, exactly Hermitian PSD."""
+    _checks.check_rank(stft, 3, "stft", "[C, F, T]")
+    _checks.check_complex(stft, "stft")
+    return _outer_sum(jnp.swapaxes(jnp.concatenate([stft.real, stft.imag], axis=0), 0, 1))
+
+
 def masked_scms(stft: jax.Array, masks: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Speech and noise SCMs from per-channel masks (the paper's Φ_XX and Φ_BB for SE).
 
@@ -57,12 +64,22 @@ def masked_scms(stft: jax.Array, masks: jax.Array) -> tuple[jax.Array, jax.Array
     [(257, 4, 4), (257, 4, 4)]
     """
     _check_stft_and_mask(stft, masks, "[C, F, T]", 3)
-    masks = masks.astype(stft.dtype)
-    speech = masks * stft
-    noise = (1.0 - masks) * stft
-    phi_xx = jnp.einsum("cft,dft->fcd", speech, jnp.conj(speech))
-    phi_bb = jnp.einsum("cft,dft->fcd", noise, jnp.conj(noise))
-    return hermitian_part(phi_xx), hermitian_part(phi_bb)
+    masks = jnp.swapaxes(masks.astype(stft.real.dtype), 0, 1)  # [F, C, T]
+    real, imag = jnp.swapaxes(stft.real, 0, 1), jnp.swapaxes(stft.imag, 0, 1)
+    speech = jnp.concatenate([masks * real, masks * imag], axis=1)  # [F, 2C, T]: [Re; Im] rows
+    noise = jnp.concatenate([(1.0 - masks) * real, (1.0 - masks) * imag], axis=1)
+    return _outer_sum(speech), _outer_sum(noise)
+
+
+def _outer_sum(stacked: jax.Array) -> jax.Array:
+    """``Σ_t x x^H`` per bin from stacked ``[Re; Im]`` rows ``[F, 2C, T]``: ``[F, C, C]``, exactly Hermitian.
+
+    One real batched matrix product (faster than a complex one on CPU).
+    """
+    c = stacked.shape[1] // 2
+    gram = stacked @ jnp.swapaxes(stacked, 1, 2)  # [F, 2C, 2C]
+    rr, ri, ii = gram[:, :c, :c], gram[:, :c, c:], gram[:, c:, c:]
+    return jax.lax.complex(rr + ii, jnp.swapaxes(ri, 1, 2) - ri)
 
 
 class OnlineScmState(NamedTuple):

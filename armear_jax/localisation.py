@@ -5,10 +5,11 @@ whitened ``P(t, f) = Φ̂_BB(t, f)^-1 Φ̂_XX(t, f)``, PHAT on its entries ``φ_
 
     E(t, θ) = Σ_{u≠v} Σ_f Re[ W_uv(f, θ) φ̃_uv(t, f) ],   W_uv = exp(-j 2π f (r_u - r_v)·θ / c)
 
-(the sign for a forward transform in e^{-jωt}; see `armear_jax.steering`). The u = v terms do
-not depend on θ and are left out. Since ``W_vu = conj(W_uv)``, both orders of a pair fold into
-one term over the P = C (C - 1) / 2 pairs ``u < v``: ``ψ_p = φ̃_uv + conj(φ̃_vu)``. The map is one
-matrix product ``[T, 2 P F] @ [2 P F, G]``, normalised so a perfectly coherent source peaks at 1.
+(the sign for a forward transform in e^{-jωt}; see `armear_jax.steering`), i.e.
+``W_uv = conj(d_u) d_v`` with the steering ``d``. The u = v terms do not depend on θ and are
+left out. Since ``W_vu = conj(W_uv)``, both orders of a pair fold into one term over the
+P = C (C - 1) / 2 pairs ``u < v``: ``ψ_p = φ̃_uv + conj(φ̃_vu)``. A per-frame map is one real
+matrix product ``[T, F P] @ [F P, G]``; maps are normalised so a coherent source peaks at 1.
 The whole map ``[T, G]`` is returned; peak picking and the median over frames are separate.
 """
 
@@ -20,11 +21,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from armear_jax import _checks
-from armear_jax.covariance import online_scms
+from armear_jax.covariance import online_scms, spatial_covariance
 from armear_jax.grids import azimuth, wrap_angle
 from armear_jax.numerics import diagonal_load, phase_normalise
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig, bin_frequencies
-from armear_jax.steering import SPEED_OF_SOUND, far_field_delays, mic_pairs
+from armear_jax.steering import SPEED_OF_SOUND, far_field_steering, mic_pairs
 
 __all__ = [
     "SrpWeights",
@@ -43,23 +44,24 @@ __all__ = [
 
 
 class SrpWeights(eqx.Module):
-    """Pair weights of one array geometry over one direction grid.
+    """Steering of one array geometry over one direction grid, on a band of STFT bins.
 
     Attributes:
-      cos: ``[P * F', G]`` cos of the pair phase 2π f (r_u - r_v)·θ / c (pair-major, then bins).
-      sin: ``[P * F', G]`` its sine.
-      num_channels: C (static).
-      bins: ``(lo, hi)`` the STFT bins ``lo..hi-1`` used (static).
+      steering: ``[F', C, G]`` complex plane-wave steering ``d = exp(+j 2π f r·θ / c)``
+        on the bins ``lo..hi-1`` (`far_field_steering`, rearranged).
+      bins: ``(lo, hi)`` the STFT bins used (static).
     """
 
-    cos: jax.Array
-    sin: jax.Array
-    num_channels: int = eqx.field(static=True)
+    steering: jax.Array
     bins: tuple[int, int] = eqx.field(static=True)
 
     @property
+    def num_channels(self) -> int:
+        return self.steering.shape[1]
+
+    @property
     def num_directions(self) -> int:
-        return self.cos.shape[-1]
+        return self.steering.shape[2]
 
 
 def _bin_range(frequency_range, sample_rate: float, config: StftConfig) -> tuple[int, int]:
@@ -79,7 +81,7 @@ def srp_weights(
     frequency_range: tuple[float, float] | None = None,
     speed_of_sound: float = SPEED_OF_SOUND,
 ) -> SrpWeights:
-    """Precompute SRP pair weights for a geometry and a grid (differentiable in both).
+    """Precompute the steering for a geometry and a grid (differentiable in both).
 
     Args:
       mic_positions: ``[C, 3]`` metres.
@@ -90,36 +92,41 @@ def srp_weights(
       speed_of_sound: m/s.
 
     Returns:
-      `SrpWeights`; memory is ``8 P F' G`` bytes in float32.
+      `SrpWeights` (``8 F' C G`` bytes in complex64).
     """
     lo, hi = _bin_range(frequency_range, sample_rate, config)
-    delays = far_field_delays(mic_positions, directions, speed_of_sound)  # [G, C]
-    u, v = mic_pairs(mic_positions.shape[0])
-    pair_delays = delays[:, u] - delays[:, v]  # [G, P]
-    freqs = jnp.asarray(bin_frequencies(sample_rate, config)[lo:hi], pair_delays.dtype)
-    phase = 2.0 * jnp.pi * pair_delays.T[:, None, :] * freqs[None, :, None]  # [P, F', G]
-    phase = phase.reshape(-1, directions.shape[0])
-    return SrpWeights(jnp.cos(phase), jnp.sin(phase), int(mic_positions.shape[0]), (lo, hi))
+    freqs = bin_frequencies(sample_rate, config)[lo:hi]
+    steering = far_field_steering(mic_positions, directions, freqs, speed_of_sound)  # [G, F', C]
+    return SrpWeights(jnp.transpose(steering, (1, 2, 0)), (lo, hi))
+
+
+def _normaliser(weights: SrpWeights) -> float:
+    c = weights.num_channels
+    return float(c * (c - 1) * (weights.bins[1] - weights.bins[0]))
 
 
 def srp_map(pair_spectra: jax.Array, weights: SrpWeights) -> jax.Array:
-    """SRP map from folded pair spectra: ``[T, P, F'] -> [T, G]`` (normalised, peak 1).
+    """SRP map from folded pair spectra: ``[T, F', P] -> [T, G]`` (normalised, peak 1).
+
+    ``E(t, g) = Σ_{f, p} Re[ψ_p(t, f) conj(d_u) d_v] / (C (C - 1) F')`` as one real matrix
+    product over the ``F' P`` axis.
 
     Args:
-      pair_spectra: ``[T, P, F']`` complex ``ψ_p(t, f)`` on the weights' bins ``lo..hi-1``,
+      pair_spectra: ``[T, F', P]`` complex ``ψ_p(t, f)`` on the weights' bins ``lo..hi-1``,
         pairs ``u < v`` in `mic_pairs` order, PHAT already applied.
       weights: `SrpWeights` for the same C.
     """
-    lo, hi = weights.bins
-    if pair_spectra.shape[1:] != (weights.cos.shape[0] // (hi - lo), hi - lo):
+    f, c, g = weights.steering.shape
+    u, v = mic_pairs(c)
+    if pair_spectra.shape[1:] != (f, len(u)):
         raise ValueError(
-            f"`pair_spectra` must be [T, P, F'] = [T, {weights.cos.shape[0] // (hi - lo)}, {hi - lo}] for "
-            f"these SrpWeights; got {tuple(pair_spectra.shape)}."
+            f"`pair_spectra` must be [T, F', P] = [T, {f}, {len(u)}] for these SrpWeights; got "
+            f"{tuple(pair_spectra.shape)}."
         )
-    spectra = pair_spectra.reshape(pair_spectra.shape[0], -1)  # [T, P F']
-    real_dtype = weights.cos.dtype
-    power = jnp.real(spectra).astype(real_dtype) @ weights.cos + jnp.imag(spectra).astype(real_dtype) @ weights.sin
-    return power / (2.0 * spectra.shape[-1])
+    pair_weights = (jnp.conj(weights.steering[:, u, :]) * weights.steering[:, v, :]).reshape(f * len(u), g)
+    spectra = pair_spectra.reshape(pair_spectra.shape[0], -1)  # [T, F' P]
+    power = jnp.real(spectra) @ jnp.real(pair_weights) - jnp.imag(spectra) @ jnp.imag(pair_weights)
+    return power / _normaliser(weights)
 
 
 def _check_weights(stft: jax.Array, weights: SrpWeights):
@@ -130,12 +137,6 @@ def _check_weights(stft: jax.Array, weights: SrpWeights):
         raise ValueError(f"`stft` has {stft.shape[1]} bins; the SrpWeights use bins up to {weights.bins[1]}.")
 
 
-def _plain_pair_spectra(stft: jax.Array) -> jax.Array:
-    u, v = mic_pairs(stft.shape[0])
-    cross = phase_normalise(stft[u] * jnp.conj(stft[v]))  # [P, F, T]
-    return 2.0 * jnp.moveaxis(cross, -1, 0)  # [T, P, F]
-
-
 def srp_phat_map(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     """Plain SRP-PHAT per frame (the baseline): ``[C, F, T] -> [T, G]``.
 
@@ -143,15 +144,26 @@ def srp_phat_map(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     """
     _check_weights(stft, weights)
     lo, hi = weights.bins
-    return srp_map(_plain_pair_spectra(stft[:, lo:hi]), weights)
+    u, v = mic_pairs(stft.shape[0])
+    unit = jnp.moveaxis(phase_normalise(stft[:, lo:hi]), -1, 0)  # [T, C, F']: PHAT per channel
+    return srp_map(2.0 * jnp.swapaxes(unit[:, u] * jnp.conj(unit[:, v]), 1, 2), weights)
 
 
 def srp_phat_integrated(stft: jax.Array, weights: SrpWeights) -> jax.Array:
-    """Plain SRP-PHAT summed over frames (as pyroomacoustics' SRP): ``[C, F, T] -> [G]``."""
+    """Plain SRP-PHAT averaged over frames (pyroomacoustics' SRP): ``[C, F, T] -> [G]``.
+
+    With PHAT per channel, ``q = Y / |Y|``, the frame-averaged map is the quadratic form
+    ``Σ_f d^H R_f d`` of ``R_f = mean_t q q^H`` minus its direction-free diagonal: cost
+    ``F' C² G``, independent of T.
+    """
     _check_weights(stft, weights)
     lo, hi = weights.bins
-    pair_spectra = _plain_pair_spectra(stft[:, lo:hi])
-    return srp_map(jnp.mean(pair_spectra, axis=0, keepdims=True), weights)[0]
+    r = spatial_covariance(phase_normalise(stft[:, lo:hi])) / stft.shape[-1]  # [F', C, C]
+    d_re, d_im, r_re, r_im = jnp.real(weights.steering), jnp.imag(weights.steering), jnp.real(r), jnp.imag(r)
+    rd_re, rd_im = r_re @ d_re - r_im @ d_im, r_re @ d_im + r_im @ d_re  # R d in real arithmetic (fast on CPU)
+    quadratic = jnp.sum(d_re * rd_re + d_im * rd_im, axis=(0, 1))  # Re(d^H R d)
+    diagonal = jnp.sum(jnp.real(jnp.trace(r, axis1=1, axis2=2)))
+    return (quadratic - diagonal) / _normaliser(weights)
 
 
 def whitened_scm(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-3) -> jax.Array:
@@ -189,7 +201,7 @@ def whitened_srp_phat_map(
     whitened = phase_normalise(whitened_scm(phi_xx, phi_bb, loading))
     u, v = mic_pairs(stft.shape[0])
     folded = whitened[..., u, v] + jnp.conj(whitened[..., v, u])  # [T, F', P]
-    return srp_map(jnp.swapaxes(folded, 1, 2), weights)
+    return srp_map(folded, weights)
 
 
 def peak_directions(power_map: jax.Array, directions: jax.Array) -> jax.Array:

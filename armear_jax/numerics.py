@@ -60,8 +60,13 @@ def safe_divide(num: jax.Array, den: jax.Array, eps: float | None = None) -> jax
 
 
 def phase_normalise(x: jax.Array) -> jax.Array:
-    """PHAT weighting ``x / |x|`` for complex `x`; 0 where ``|x|`` vanishes (finite gradients)."""
-    return safe_divide(x, safe_abs(x).astype(x.dtype))
+    """PHAT weighting ``x / |x|`` for complex `x`, 0 at ``x = 0``, with bounded gradients.
+
+    ``x * rsqrt(max(|x|², eps²))`` with ``eps = tiny(dtype)`` (1.2e-5 in float32): exact above
+    eps, shrinking linearly to 0 below it, so the gradient never exceeds ``1 / eps``.
+    """
+    floor = tiny(x.dtype) ** 2
+    return x * jax.lax.rsqrt(jnp.maximum(abs_sq(x), floor)).astype(x.dtype)
 
 
 def hermitian_part(a: jax.Array) -> jax.Array:

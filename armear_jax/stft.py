@@ -110,7 +110,13 @@ def _stft(signal: jax.Array, config: StftConfig) -> jax.Array:
     half = config.n_fft // 2
     total = idx[-1, -1] + 1
     padded = jnp.pad(signal, ((0, 0), (half, total - n - half)))
-    frames = padded[:, idx] * jnp.asarray(config.window, dtype=signal.dtype)[None, None, :]  # [C, T, n_fft]
+    if config.n_fft % config.hop == 0:  # frames from hop-sized blocks: slices, no gather
+        overlap, t = config.n_fft // config.hop, idx.shape[0]
+        blocks = padded.reshape(padded.shape[0], -1, config.hop)  # [C, T + overlap - 1, hop]
+        frames = jnp.concatenate([blocks[:, k : k + t] for k in range(overlap)], axis=-1)
+    else:
+        frames = padded[:, idx]
+    frames = frames * jnp.asarray(config.window, dtype=signal.dtype)[None, None, :]  # [C, T, n_fft]
     return jnp.swapaxes(jnp.fft.rfft(frames, axis=-1), -1, -2)  # [C, F, T]
 
 

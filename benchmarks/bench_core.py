@@ -1,0 +1,222 @@
+"""Benchmark the core array processing against its peers in one run.
+
+    python -m benchmarks.bench_core            # CPU table: SRP-PHAT vs pyroomacoustics, MVDR vs NumPy
+    python -m benchmarks.bench_core --batch 256  # adds mixtures/s for a vmapped batch (run on the GPU machine)
+
+Compile time is excluded from the timed figures and reported separately. Each figure is
+the median of `--repeats` runs after one warm-up; the peers run in the same process on the
+same inputs and the same grids. Results print as a Markdown table and go to `--json`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+
+
+def machine() -> str:
+    import jax
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    devices = ", ".join(sorted({d.device_kind for d in jax.devices()}))
+    return f"{cpu}, {os.cpu_count()} cores; jax {jax.__version__} on {jax.default_backend()} ({devices})"
+
+
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """(compile-and-first-run seconds, median seconds of `repeats` later runs)."""
+    import jax
+
+    start = time.perf_counter()
+    jax.block_until_ready(fn())
+    first = time.perf_counter() - start
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - start)
+    return first, statistics.median(times)
+
+
+def scene(seconds: float = 3.0, seed: int = 0):
+    import jax
+    import jax.numpy as jnp
+
+    import armear_jax as aj
+
+    n = int(seconds * aj.SAMPLE_RATE)
+    mics = aj.example_array()
+    key_s, key_n, key_w = jax.random.split(jax.random.PRNGKey(seed), 3)
+    speech = aj.point_source(aj.speech_like(key_s, n), mics, jnp.array([1.0, 1.1, 1.2]))
+    noise = aj.point_source(jax.random.normal(key_n, (n,)), mics, jnp.array([-1.6, 0.9, 0.8]))
+    noise = noise + 0.01 * jax.random.normal(key_w, (16, n))
+    spec_x, spec_b = aj.stft(speech), aj.stft(noise)
+    return mics, speech + noise, aj.ideal_ratio_mask(spec_x, spec_b)
+
+
+def numpy_mvdr(mixture: np.ndarray, masks: np.ndarray, reference: int = 15, loading: float = 1e-6) -> np.ndarray:
+    """The NumPy/SciPy peer: the same chain, vectorised (batched BLAS and LAPACK), no loops."""
+    import scipy.signal
+
+    window = scipy.signal.get_window("hann", 512) ** 0.5
+    _, _, spec = scipy.signal.stft(mixture, nperseg=512, noverlap=384, window=window)  # [C, F, T]
+    spec_f = np.swapaxes(spec, 0, 1)  # [F, C, T]
+    m = np.swapaxes(masks, 0, 1)
+    speech, noise = m * spec_f, (1 - m) * spec_f
+    phi_xx = speech @ np.conj(np.swapaxes(speech, 1, 2))
+    phi_bb = noise @ np.conj(np.swapaxes(noise, 1, 2))
+    c = phi_bb.shape[-1]
+    load = loading * np.trace(phi_bb, axis1=1, axis2=2).real / c + 1e-12
+    numerator = np.linalg.solve(phi_bb + load[:, None, None] * np.eye(c), phi_xx)
+    w = numerator[:, :, reference] / np.trace(numerator, axis1=1, axis2=2)[:, None]
+    out = np.einsum("fc,fct->ft", np.conj(w), spec_f, optimize=True)
+    _, z = scipy.signal.istft(out, nperseg=512, noverlap=384, window=window)
+    return z[: mixture.shape[-1]]
+
+
+def bench_srp(mics, mixture, masks, repeats: int) -> list[dict]:
+    import jax
+    import jax.numpy as jnp
+    import pyroomacoustics as pra
+
+    import armear_jax as aj
+
+    spec = aj.stft(mixture)
+    spec_np = np.asarray(spec)
+    rows = []
+    for label, channels in [("16 mics", slice(0, 16)), ("A+B (8 mics)", slice(0, 8))]:
+        positions = np.asarray(mics[channels], np.float64)
+        for grid_label in ["ring 360", "sphere"]:
+            if grid_label == "ring 360":
+                doa = pra.doa.algorithms["SRP"](positions.T, 16000, 512, c=343.0, num_src=1,
+                                                azimuth=np.deg2rad(np.arange(360.0)))
+                grid = aj.azimuth_ring(360)
+            else:
+                doa = pra.doa.algorithms["SRP"](positions.T, 16000, 512, c=343.0, num_src=1, dim=3, n_grid=2562)
+                grid = jnp.asarray(doa.grid.cartesian.T, jnp.float32)
+                grid_label = f"sphere {grid.shape[0]}"
+            weights = aj.srp_weights(jnp.asarray(positions, jnp.float32), grid)
+            sub = spec[channels]
+            bins = np.arange(1, 257)
+            _, t_pra = timed(lambda: doa.locate_sources(spec_np[channels], freq_bins=bins), max(1, repeats // 2))
+            integrated = jax.jit(aj.srp_phat_integrated)
+            compile_int, t_int = timed(lambda: integrated(sub, weights), repeats)
+            per_frame = jax.jit(aj.srp_phat_map)
+            compile_map, t_map = timed(lambda: per_frame(sub, weights), max(1, repeats // 2))
+            whitened = jax.jit(aj.whitened_srp_phat_map)
+            pooled = aj.pool_masks(masks[channels])
+            compile_w, t_w = timed(lambda: whitened(sub, pooled, weights), max(1, repeats // 2))
+            rows.append({
+                "task": f"SRP-PHAT {label}, {grid_label}", "pra_s": t_pra, "ours_integrated_s": t_int,
+                "ratio_vs_pra": t_pra / t_int, "ours_per_frame_map_s": t_map, "ours_whitened_per_frame_s": t_w,
+                "compile_s": compile_int + compile_map + compile_w, "frames": int(spec.shape[-1]),
+            })
+            print(f"  {rows[-1]['task']}: pra {t_pra * 1e3:.1f} ms, ours {t_int * 1e3:.2f} ms "
+                  f"({t_pra / t_int:.0f}x); per-frame map {t_map * 1e3:.0f} ms, whitened {t_w * 1e3:.0f} ms", flush=True)
+    return rows
+
+
+def bench_mvdr(mixture, masks, repeats: int) -> dict:
+    import jax
+
+    import armear_jax as aj
+
+    n = mixture.shape[-1]
+
+    @jax.jit
+    def ours(y, m):
+        spec = aj.stft(y)
+        phi_xx, phi_bb = aj.masked_scms(spec, m)
+        return aj.istft(aj.apply_weights(aj.mvdr_weights(phi_xx, phi_bb), spec)[None], n)[0]
+
+    y_np, m_np = np.asarray(mixture, np.float32), np.asarray(masks, np.float32)
+    _, t_np = timed(lambda: numpy_mvdr(y_np, m_np), repeats)
+    compile_s, t_ours = timed(lambda: ours(mixture, masks), repeats)
+    agree = np.corrcoef(np.asarray(ours(mixture, masks)), numpy_mvdr(y_np, m_np))[0, 1]
+    row = {"task": "MVDR 16 ch, 3 s (STFT, SCMs, weights, apply, iSTFT)", "numpy_s": t_np, "ours_s": t_ours,
+           "ratio_vs_numpy": t_np / t_ours, "compile_s": compile_s, "output_correlation": float(agree)}
+    print(f"  {row['task']}: numpy {t_np * 1e3:.1f} ms, ours {t_ours * 1e3:.2f} ms ({t_np / t_ours:.1f}x)", flush=True)
+    return row
+
+
+def bench_batch(mics, mixture, masks, batch: int) -> dict:
+    """Mixtures/s for the paper's SSL (A+B, ring 360) plus MVDR over a vmapped batch."""
+    import jax
+    import jax.numpy as jnp
+
+    import armear_jax as aj
+
+    n = mixture.shape[-1]
+    grid = aj.azimuth_ring(360)
+    weights = aj.srp_weights(mics[:8], grid)
+
+    def one(y, m):
+        spec = aj.stft(y)
+        power = aj.whitened_srp_phat_map(spec[:8], aj.pool_masks(m[:8]), weights)
+        doa = aj.median_azimuth(aj.frame_azimuths(power, grid))
+        phi_xx, phi_bb = aj.masked_scms(spec, m)
+        return doa, aj.istft(aj.apply_weights(aj.mvdr_weights(phi_xx, phi_bb), spec)[None], n)[0]
+
+    ys = jnp.broadcast_to(mixture, (batch, *mixture.shape)) * (1 + jnp.arange(batch)[:, None, None] / batch)
+    ms = jnp.broadcast_to(masks, (batch, *masks.shape))
+    fn = jax.jit(jax.vmap(one))
+    compile_s, t = timed(lambda: fn(ys, ms), 3)
+    row = {"task": f"SSL (A+B, ring 360, per-frame whitened) + MVDR, batch {batch}", "seconds": t,
+           "mixtures_per_s": batch / t, "compile_s": compile_s}
+    print(f"  {row['task']}: {t:.3f} s, {batch / t:.1f} mixtures/s", flush=True)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--batch", type=int, default=0, help="also time a vmapped batch of this many mixtures")
+    parser.add_argument("--skip-srp", action="store_true")
+    parser.add_argument("--json", default=None, help="write the results here")
+    args = parser.parse_args()
+    info = machine()
+    print(f"machine: {info}", flush=True)
+    mics, mixture, masks = scene()
+    results = {"machine": info, "srp": [], "mvdr": None, "batch": None}
+    if not args.skip_srp:
+        results["srp"] = bench_srp(mics, mixture, masks, args.repeats)
+    results["mvdr"] = bench_mvdr(mixture, masks, args.repeats)
+    if args.batch:
+        results["batch"] = bench_batch(mics, mixture, masks, args.batch)
+    print()
+    print(f"Machine: {info}\n")
+    if results["srp"]:
+        print("| task | pyroomacoustics | ours (integrated map) | ratio | ours per-frame map [T, G] | ours whitened per-frame "
+              "(paper SSL) | compile (all three) |")
+        print("|---|---|---|---|---|---|---|")
+        for r in results["srp"]:
+            print(f"| {r['task']} | {r['pra_s'] * 1e3:.1f} ms | {r['ours_integrated_s'] * 1e3:.2f} ms | "
+                  f"**{r['ratio_vs_pra']:.0f}x** | {r['ours_per_frame_map_s'] * 1e3:.0f} ms | "
+                  f"{r['ours_whitened_per_frame_s'] * 1e3:.0f} ms | {r['compile_s']:.1f} s |")
+        print()
+    r = results["mvdr"]
+    print("| task | NumPy/SciPy | ours | ratio | compile | output correlation |")
+    print("|---|---|---|---|---|---|")
+    print(f"| {r['task']} | {r['numpy_s'] * 1e3:.1f} ms | {r['ours_s'] * 1e3:.2f} ms | **{r['ratio_vs_numpy']:.1f}x** | "
+          f"{r['compile_s']:.1f} s | {r['output_correlation']:.6f} |")
+    if results["batch"]:
+        b = results["batch"]
+        print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "
+              f"{b['compile_s']:.1f} s |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
