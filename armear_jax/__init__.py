@@ -78,6 +78,7 @@ from armear_jax.numerics import (
     safe_divide as safe_divide,
     safe_norm as safe_norm,
     safe_sqrt as safe_sqrt,
+    solve_hermitian_pd as solve_hermitian_pd,
 )
 from armear_jax.steering import (
     SPEED_OF_SOUND as SPEED_OF_SOUND,

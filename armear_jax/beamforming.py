@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from armear_jax import _checks
-from armear_jax.numerics import diagonal_load, safe_divide
+from armear_jax.numerics import diagonal_load, safe_divide, solve_hermitian_pd
 
 __all__ = ["REFERENCE_MIC", "mvdr_weights", "apply_weights", "output_snr", "select_reference"]
 
@@ -39,7 +39,7 @@ def _check_reference(reference, num_channels: int):
 
 
 def _whitened_speech(phi_xx: jax.Array, phi_bb: jax.Array, loading: float) -> jax.Array:
-    return jnp.linalg.solve(diagonal_load(phi_bb, loading), phi_xx)  # [F, C, C]
+    return solve_hermitian_pd(diagonal_load(phi_bb, loading), phi_xx)  # [F, C, C]
 
 
 def mvdr_weights(

@@ -23,7 +23,7 @@ import numpy as np
 from armear_jax import _checks
 from armear_jax.covariance import online_scms, spatial_covariance
 from armear_jax.grids import azimuth, wrap_angle
-from armear_jax.numerics import diagonal_load, phase_normalise
+from armear_jax.numerics import diagonal_load, phase_normalise, solve_hermitian_pd
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig, bin_frequencies
 from armear_jax.steering import SPEED_OF_SOUND, far_field_steering, mic_pairs
 
@@ -173,7 +173,7 @@ def whitened_scm(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-3) ->
     when Φ_BB is singular or zero.
     """
     _checks.check_same_shape(phi_xx, phi_bb, "phi_xx", "phi_bb")
-    return jnp.linalg.solve(diagonal_load(phi_bb, loading), phi_xx)
+    return solve_hermitian_pd(diagonal_load(phi_bb, loading), phi_xx)
 
 
 def whitened_srp_phat_map(

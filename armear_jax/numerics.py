@@ -19,6 +19,7 @@ __all__ = [
     "phase_normalise",
     "hermitian_part",
     "diagonal_load",
+    "solve_hermitian_pd",
 ]
 
 
@@ -87,3 +88,25 @@ def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float | None =
     load = (relative * trace / c + absolute).astype(a.dtype)
     eye = jnp.broadcast_to(jnp.eye(c, dtype=a.dtype), a.shape)
     return a + load[..., None, None] * eye
+
+
+def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
+    """``A^-1 B`` for Hermitian positive-definite ``A [..., C, C]`` and ``B [..., C, K]``.
+
+    Gauss-Jordan elimination, unrolled over the C pivots and vectorised over the batch, in
+    plain JAX operations: no LAPACK custom call, so it vmaps, differentiates and runs the same
+    on every backend (jax 0.10's CPU runtime can deadlock when two batched complex LAPACK
+    solves run in one jitted program). No pivoting is needed: every Schur complement of an
+    HPD matrix is HPD, so each pivot is real and positive; load the matrix (`diagonal_load`)
+    so this holds in finite precision.
+    """
+    if a.shape[-1] != a.shape[-2] or a.shape[:-1] != b.shape[:-1]:
+        raise ValueError(f"need A [..., C, C] and B [..., C, K]; got {tuple(a.shape)} and {tuple(b.shape)}.")
+    c = a.shape[-1]
+    augmented = jnp.concatenate([a, b], axis=-1)  # [..., C, C + K]
+    eye = jnp.eye(c, dtype=a.dtype)
+    for k in range(c):
+        pivot_row = augmented[..., k : k + 1, :] / augmented[..., k : k + 1, k : k + 1]  # [..., 1, C + K]
+        factor = augmented[..., :, k : k + 1] - jnp.broadcast_to(eye[:, k : k + 1], augmented.shape[:-1] + (1,))
+        augmented = augmented - factor * pivot_row  # zero column k off the pivot, row k becomes the pivot row
+    return augmented[..., :, c:]

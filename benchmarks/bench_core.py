@@ -146,6 +146,17 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
     row = {"task": "MVDR 16 ch, 3 s (STFT, SCMs, weights, apply, iSTFT)", "numpy_s": t_np, "ours_s": t_ours,
            "ratio_vs_numpy": t_np / t_ours, "compile_s": compile_s, "output_correlation": float(agree)}
     print(f"  {row['task']}: numpy {t_np * 1e3:.1f} ms, ours {t_ours * 1e3:.2f} ms ({t_np / t_ours:.1f}x)", flush=True)
+
+    from tests import reference  # the plain loop reference the tests check against
+
+    phi_xx, phi_bb = aj.masked_scms(aj.stft(mixture), masks)
+    phi_np = (np.asarray(phi_xx, complex), np.asarray(phi_bb, complex))
+    _, t_loop = timed(lambda: reference.mvdr(*phi_np, 15, 1e-6), max(1, repeats // 2))
+    weights_fn = jax.jit(aj.mvdr_weights)
+    _, t_weights = timed(lambda: weights_fn(phi_xx, phi_bb), repeats)
+    row.update(loop_reference_weights_s=t_loop, ours_weights_s=t_weights, ratio_weights_vs_loop=t_loop / t_weights)
+    print(f"  MVDR weights from SCMs: loop reference {t_loop * 1e3:.1f} ms, ours {t_weights * 1e3:.2f} ms "
+          f"({t_loop / t_weights:.1f}x)", flush=True)
     return row
 
 
@@ -160,7 +171,7 @@ def bench_batch(mics, mixture, masks, batch: int) -> dict:
     grid = aj.azimuth_ring(360)
     weights = aj.srp_weights(mics[:8], grid)
 
-    def one(y, m):
+    def one(y, m, weights):
         spec = aj.stft(y)
         power = aj.whitened_srp_phat_map(spec[:8], aj.pool_masks(m[:8]), weights)
         doa = aj.median_azimuth(aj.frame_azimuths(power, grid))
@@ -169,8 +180,8 @@ def bench_batch(mics, mixture, masks, batch: int) -> dict:
 
     ys = jnp.broadcast_to(mixture, (batch, *mixture.shape)) * (1 + jnp.arange(batch)[:, None, None] / batch)
     ms = jnp.broadcast_to(masks, (batch, *masks.shape))
-    fn = jax.jit(jax.vmap(one))
-    compile_s, t = timed(lambda: fn(ys, ms), 3)
+    fn = jax.jit(jax.vmap(one, in_axes=(0, 0, None)))  # weights as an argument, not a folded constant
+    compile_s, t = timed(lambda: fn(ys, ms, weights), 3)
     row = {"task": f"SSL (A+B, ring 360, per-frame whitened) + MVDR, batch {batch}", "seconds": t,
            "mixtures_per_s": batch / t, "compile_s": compile_s}
     print(f"  {row['task']}: {t:.3f} s, {batch / t:.1f} mixtures/s", flush=True)
@@ -209,6 +220,9 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     print(f"| {r['task']} | {r['numpy_s'] * 1e3:.1f} ms | {r['ours_s'] * 1e3:.2f} ms | **{r['ratio_vs_numpy']:.1f}x** | "
           f"{r['compile_s']:.1f} s | {r['output_correlation']:.6f} |")
+    print(f"| MVDR weights from the SCMs (257 bins, 16 ch) vs the loop reference of tests/reference.py | "
+          f"{r['loop_reference_weights_s'] * 1e3:.1f} ms | {r['ours_weights_s'] * 1e3:.2f} ms | "
+          f"**{r['ratio_weights_vs_loop']:.1f}x** | | |")
     if results["batch"]:
         b = results["batch"]
         print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "

@@ -97,3 +97,26 @@ def test_bad_input(rng):
         aj.mvdr_weights(phi, phi[:, :4, :4])
     with pytest.raises(ValueError, match=r"\[F, C\] = \(33, 4\).*got \(4, 33\)"):
         aj.apply_weights(jnp.ones((4, 33), jnp.complex64), jnp.asarray(random_stft(rng, c=4)))
+
+
+def test_ssl_and_mvdr_compose_in_one_jitted_program():
+    """Regression: two batched complex LAPACK solves in one jit could deadlock on jax 0.10 CPU."""
+    import subprocess
+    import sys
+
+    code = """
+import jax, jax.numpy as jnp, numpy as np, armear_jax as aj
+rng = np.random.default_rng(0)
+y = jnp.asarray(rng.standard_normal((16, 8000)), jnp.float32)
+m = jnp.asarray(rng.uniform(size=(16, 257, aj.num_frames(8000))), jnp.float32)
+weights = aj.srp_weights(aj.example_array()[:8], aj.azimuth_ring(36))
+def both(y, m, w):
+    spec = aj.stft(y)
+    power = aj.whitened_srp_phat_map(spec[:8], aj.pool_masks(m[:8]), w)
+    return power, aj.mvdr_weights(*aj.masked_scms(spec, m))
+for _ in range(3):
+    jax.block_until_ready(jax.jit(both)(y, m, weights))
+print("ok")
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0 and "ok" in result.stdout, result.stderr

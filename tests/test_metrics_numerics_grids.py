@@ -81,3 +81,15 @@ def test_angles():
     assert float(np.rad2deg(aj.angular_error(jnp.array([1.0, 0, 0]), jnp.array([0, 2.0, 0])))) == pytest.approx(90)
     with pytest.raises(ValueError, match=r"\[\.\.\., 3\]"):
         aj.azimuth(jnp.ones((4, 2)))
+
+
+@pytest.mark.parametrize("dtype", [np.complex64, np.complex128])
+def test_solve_hermitian_pd_matches_numpy(rng, dtype):
+    a = rng.standard_normal((50, 6, 6)) + 1j * rng.standard_normal((50, 6, 6))
+    a = a @ np.conj(np.swapaxes(a, 1, 2)) + 0.1 * np.eye(6)
+    b = rng.standard_normal((50, 6, 3)) + 1j * rng.standard_normal((50, 6, 3))
+    got = np.asarray(aj.solve_hermitian_pd(jnp.asarray(a.astype(dtype)), jnp.asarray(b.astype(dtype))))
+    np.testing.assert_allclose(got, np.linalg.solve(a, b), rtol=0, atol=(2e-3 if dtype == np.complex64 else 1e-10)
+                               * np.abs(np.linalg.solve(a, b)).max())
+    with pytest.raises(ValueError, match=r"A \[\.\.\., C, C\]"):
+        aj.solve_hermitian_pd(jnp.asarray(a), jnp.asarray(b[:10]))
