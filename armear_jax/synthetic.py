@@ -76,7 +76,7 @@ def point_source(
 def speech_like(key: jax.Array, num_samples: int, sample_rate: float = SAMPLE_RATE) -> jax.Array:
     """Deterministic speech-like test signal ``[N]``, unit RMS.
 
-    A voiced source (harmonics of a gliding 100–220 Hz f0 with a -12 dB/octave tilt) gated
+    A voiced source (harmonics of a gliding 100–220 Hz f0 with a -6 dB/octave tilt) gated
     into 3–6 Hz syllables with pauses, plus a little fricative noise. Not speech, but sparse in
     time and frequency like speech, which is what masks and whitening need.
     """
@@ -87,7 +87,7 @@ def speech_like(key: jax.Array, num_samples: int, sample_rate: float = SAMPLE_RA
     phase0 = 2 * jnp.pi * jnp.cumsum(f0) / sample_rate
     harmonics = jnp.arange(1, 31, dtype=dt)
     offsets = jax.random.uniform(k_phase, (30,), dt, maxval=2 * jnp.pi)
-    amplitudes = harmonics**-2.0
+    amplitudes = harmonics**-1.0
     alive = ((harmonics[None, :] * f0[:, None]) < 0.45 * sample_rate).astype(dt)
     voiced = jnp.sum(alive * amplitudes[None, :] * jnp.sin(harmonics[None, :] * phase0[:, None] + offsets[None, :]), -1)
     syllable_rate = 3.0 + 3.0 * jax.random.uniform(k_gate, (), dt)

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     stages.start("writing audio, figures and report")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    _write_outputs(out, mixture, enhanced, whitened_map, plain_map, spec_y[ref], aj.stft(enhanced[None])[0],
+    _write_outputs(out, mixture, enhanced, whitened_map, plain_map, grid, spec_y[ref], aj.stft(enhanced[None])[0],
                    mics, talker, noise_source)
     errors = {
         "whitened": float(np.rad2deg(aj.azimuth_error(np.deg2rad(doa), np.deg2rad(true_doa)))),
@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_outputs(out, mixture, enhanced, whitened_map, plain_map, spec_in, spec_out, mics, talker, noise_source):
+def _write_outputs(out, mixture, enhanced, whitened_map, plain_map, grid, spec_in, spec_out, mics, talker, noise_source):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -129,12 +129,16 @@ def _write_outputs(out, mixture, enhanced, whitened_map, plain_map, spec_in, spe
     sf.write(out / "mixture_16ch.wav", np.asarray(mixture).T / peak, aj.SAMPLE_RATE, subtype="FLOAT")
     sf.write(out / "enhanced.wav", np.asarray(enhanced) / peak, aj.SAMPLE_RATE, subtype="FLOAT")
 
+    bins = (np.asarray(np.rad2deg(aj.azimuth(grid))) // 2).astype(int)  # 2-degree azimuth bins
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
     for ax, power, title in [(axes[0], whitened_map, "whitened SRP-PHAT (paper)"), (axes[1], plain_map, "plain SRP-PHAT")]:
-        ax.imshow(np.asarray(power).T, aspect="auto", origin="lower", extent=[0, power.shape[0], 0, 360], cmap="magma")
+        profile = np.full((power.shape[0], 180), -np.inf)  # max over elevation in each azimuth bin: [T, 180]
+        np.maximum.at(profile.T, bins, np.asarray(power).T)
+        profile[np.isinf(profile)] = float(np.min(power))  # azimuth bins the grid leaves empty
+        ax.imshow(profile.T, aspect="auto", origin="lower", extent=[0, power.shape[0], 0, 360], cmap="magma")
         ax.axhline(float(np.rad2deg(aj.azimuth(talker))), color="c", ls="--", lw=1, label="talker")
         ax.axhline(float(np.rad2deg(aj.azimuth(noise_source))), color="w", ls=":", lw=1, label="noise")
-        ax.set(title=title, xlabel="frame")
+        ax.set(title=title + " (max over elevation)", xlabel="frame")
     axes[0].set_ylabel("azimuth (deg)")
     axes[0].legend(loc="upper right", fontsize=8)
     fig.tight_layout()
