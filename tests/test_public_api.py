@@ -7,6 +7,19 @@ MODULES = ["beamforming", "covariance", "grids", "localisation", "masks", "metri
            "stft", "synthetic"]
 
 
+def test_arm_public_names_are_exported_and_documented():
+    from armear_jax import arm
+
+    for name in ["gen3", "ik", "kinematics", "kortex", "layout", "poses", "safety", "scene"]:
+        module = importlib.import_module(f"armear_jax.arm.{name}")
+        assert module.__doc__, name
+        for public in module.__all__:
+            obj = getattr(module, public)
+            if inspect.isfunction(obj):
+                assert obj.__doc__, f"arm.{name}.{public} has no docstring"
+                assert getattr(arm, public) is obj, f"arm.{name}.{public} not re-exported from armear_jax.arm"
+
+
 def test_every_public_name_is_exported_and_documented():
     for name in MODULES:
         module = importlib.import_module(f"armear_jax.{name}")

@@ -11,6 +11,7 @@ import importlib
 # name -> (module, help); each module defines `add_arguments(parser)` and `run(args) -> int`.
 SUBCOMMANDS = {
     "demo": ("armear_jax.cli.demo", "localise and enhance a synthetic 16-channel scene; write figures and a report"),
+    "show-pose": ("armear_jax.cli.show_pose", "render the arm at a pose with its microphones numbered"),
 }
 
 

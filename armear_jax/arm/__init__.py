@@ -1,0 +1,36 @@
+"""The arm: our Gen3 7-DoF model with 16 microphones, MJX forward kinematics, IK, safety checks.
+
+Frames are the Gen3 ``base_link`` (z up, x forward); joint angles are radians ``[7]``.
+"""
+
+from armear_jax.arm.gen3 import gen3_mjcf as gen3_mjcf
+from armear_jax.arm.ik import IkResult as IkResult
+from armear_jax.arm.ik import IkStatus as IkStatus
+from armear_jax.arm.ik import IkTarget as IkTarget
+from armear_jax.arm.ik import solve_ik as solve_ik
+from armear_jax.arm.kinematics import ArmFrames as ArmFrames
+from armear_jax.arm.kinematics import ArmModel as ArmModel
+from armear_jax.arm.kinematics import build_arm as build_arm
+from armear_jax.arm.kinematics import forward_kinematics as forward_kinematics
+from armear_jax.arm.kinematics import joint_limits as joint_limits
+from armear_jax.arm.kinematics import mic_positions as mic_positions
+from armear_jax.arm.kortex import kortex_degrees_to_radians as kortex_degrees_to_radians
+from armear_jax.arm.kortex import kortex_euler_to_rotation as kortex_euler_to_rotation
+from armear_jax.arm.kortex import kortex_to_pose as kortex_to_pose
+from armear_jax.arm.kortex import pose_to_kortex as pose_to_kortex
+from armear_jax.arm.kortex import radians_to_kortex_degrees as radians_to_kortex_degrees
+from armear_jax.arm.kortex import rotation_to_kortex_euler as rotation_to_kortex_euler
+from armear_jax.arm.layout import MicLayout as MicLayout
+from armear_jax.arm.layout import default_layout as default_layout
+from armear_jax.arm.layout import load_layout as load_layout
+from armear_jax.arm.poses import named_pose as named_pose
+from armear_jax.arm.poses import named_poses as named_poses
+from armear_jax.arm.poses import pose_reason as pose_reason
+from armear_jax.arm.safety import Environment as Environment
+from armear_jax.arm.safety import Margins as Margins
+from armear_jax.arm.safety import check_pose as check_pose
+from armear_jax.arm.safety import check_trajectory as check_trajectory
+from armear_jax.arm.safety import clearances as clearances
+from armear_jax.arm.safety import plan_trajectory as plan_trajectory
+from armear_jax.arm.safety import segment_distance as segment_distance
+from armear_jax.arm.scene import scene_xml as scene_xml
