@@ -115,8 +115,12 @@ def _body(joint: Joint, link: Link, inner: str, extras: dict[str, list[str]]) ->
 
 def _tool_frames(extras: dict[str, list[str]]) -> str:
     fx, fy, cx, cy, width, height = COLOR_INTRINSICS_640
-    fovy = math.degrees(2 * math.atan(0.5 * height / fy))
-    camera = (f'<camera name="wrist_color" quat="0 1 0 0" fovy="{fovy:.17g}" resolution="{width} {height}"/>')
+    pitch = 6e-6  # nominal pixel pitch in m; MuJoCo needs a sensor size, only focal/pitch ratios matter
+    # principal point as an offset from the image centre in MuJoCo's camera frame (x right, y up);
+    # the image-row coordinate cy grows downward, hence H/2 - cy.
+    camera = (f'<camera name="wrist_color" quat="0 1 0 0" resolution="{width} {height}" '
+              f'sensorsize="{width * pitch:.9g} {height * pitch:.9g}" focalpixel="{fx} {fy}" '
+              f'principalpixel="{cx - width / 2:.9g} {height / 2 - cy:.9g}"/>')
     color = (f'<body name="camera_color_frame" pos="{_vec(COLOR_IN_EE)}" quat="0 0 0 1">'
              f'<site name="camera_color_frame" size="0.005"/>{camera}{"".join(extras.get("camera_color_frame", []))}'
              f'</body>')
