@@ -109,6 +109,14 @@ def bench_srp(mics, mixture, masks, repeats: int) -> list[dict]:
             sub = spec[channels]
             bins = np.arange(1, 257)
             _, t_pra = timed(lambda: doa.locate_sources(spec_np[channels], freq_bins=bins), max(1, repeats // 2))
+            sample = 16  # pyroomacoustics' map of one frame = locate_sources on that frame alone
+
+            def pra_frames():
+                for t in range(sample):
+                    doa.locate_sources(spec_np[channels][:, :, t : t + 1], freq_bins=bins)
+
+            _, t_pra_frames = timed(pra_frames, 1)
+            t_pra_map = t_pra_frames * spec_np.shape[-1] / sample
             integrated = jax.jit(aj.srp_phat_integrated)
             compile_int, t_int = timed(lambda: integrated(sub, weights), repeats)
             per_frame = jax.jit(aj.srp_phat_map)
@@ -119,6 +127,7 @@ def bench_srp(mics, mixture, masks, repeats: int) -> list[dict]:
             rows.append({
                 "task": f"SRP-PHAT {label}, {grid_label}", "pra_s": t_pra, "ours_integrated_s": t_int,
                 "ratio_vs_pra": t_pra / t_int, "ours_per_frame_map_s": t_map, "ours_whitened_per_frame_s": t_w,
+                "pra_per_frame_map_s": t_pra_map, "ratio_per_frame_vs_pra": t_pra_map / t_map,
                 "compile_s": compile_int + compile_map + compile_w, "frames": int(spec.shape[-1]),
             })
             print(f"  {rows[-1]['task']}: pra {t_pra * 1e3:.1f} ms, ours {t_int * 1e3:.2f} ms "
@@ -180,10 +189,11 @@ def bench_batch(mics, mixture, masks, batch: int) -> dict:
 
     ys = jnp.broadcast_to(mixture, (batch, *mixture.shape)) * (1 + jnp.arange(batch)[:, None, None] / batch)
     ms = jnp.broadcast_to(masks, (batch, *masks.shape))
-    fn = jax.jit(jax.vmap(one, in_axes=(0, 0, None)))  # weights as an argument, not a folded constant
+    chunk = min(batch, 64)  # vmapped 64 at a time: 256 at once needs a single 56 GiB buffer (seen on an H100)
+    fn = jax.jit(lambda ys, ms, w: jax.lax.map(lambda a: one(a[0], a[1], w), (ys, ms), batch_size=chunk))
     compile_s, t = timed(lambda: fn(ys, ms, weights), 3)
-    row = {"task": f"SSL (A+B, ring 360, per-frame whitened) + MVDR, batch {batch}", "seconds": t,
-           "mixtures_per_s": batch / t, "compile_s": compile_s}
+    row = {"task": f"SSL (A+B, ring 360, per-frame whitened) + MVDR, batch {batch} (vmapped in chunks of {chunk})",
+           "seconds": t, "mixtures_per_s": batch / t, "compile_s": compile_s}
     print(f"  {row['task']}: {t:.3f} s, {batch / t:.1f} mixtures/s", flush=True)
     return row
 
@@ -207,12 +217,14 @@ def main() -> None:
     print()
     print(f"Machine: {info}\n")
     if results["srp"]:
-        print("| task | pyroomacoustics | ours (integrated map) | ratio | ours per-frame map [T, G] | ours whitened per-frame "
-              "(paper SSL) | compile (all three) |")
-        print("|---|---|---|---|---|---|---|")
+        print("| task | pyroomacoustics, integrated | ours, integrated | ratio | pyroomacoustics, per-frame map [T, G] "
+              "(16 frames measured, scaled to T) | ours, per-frame map | ratio | ours, whitened per-frame (paper SSL) "
+              "| compile (all) |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for r in results["srp"]:
             print(f"| {r['task']} | {r['pra_s'] * 1e3:.1f} ms | {r['ours_integrated_s'] * 1e3:.2f} ms | "
-                  f"**{r['ratio_vs_pra']:.0f}x** | {r['ours_per_frame_map_s'] * 1e3:.0f} ms | "
+                  f"**{r['ratio_vs_pra']:.0f}x** | {r['pra_per_frame_map_s']:.1f} s | "
+                  f"{r['ours_per_frame_map_s'] * 1e3:.0f} ms | **{r['ratio_per_frame_vs_pra']:.0f}x** | "
                   f"{r['ours_whitened_per_frame_s'] * 1e3:.0f} ms | {r['compile_s']:.1f} s |")
         print()
     r = results["mvdr"]
