@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 __all__ = ["LINKS", "JOINTS", "Joint", "Link", "COLOR_INTRINSICS_640", "DEPTH_INTRINSICS_480", "NAMED_POSES_DEG",
-           "gen3_mjcf"]
+           "SHOULDER", "gen3_mjcf"]
 
 PI = math.pi
 
@@ -70,6 +70,8 @@ LINKS = (
     Link("bracelet_link", 0.5006, (-0.000281, -0.011402, -0.029798), (0.0, 0.0, -0.045), 0.045),
 )
 
+# joint 2's axis meets joint 1's at this point of the base frame (the arm's reach is measured from it)
+SHOULDER = (0.0, 0.0, JOINTS[0].xyz[2] - JOINTS[1].xyz[2])
 END_EFFECTOR = (0.0, 0.0, -0.061525)  # in bracelet_link, rotated Rx(π)
 COLOR_IN_EE = (0.0, 0.05639, -0.00305)  # camera_color_frame in end_effector_link, rotated Rz(π)
 DEPTH_IN_EE = (0.0275, 0.066, -0.00305)

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from armear_jax.arm.gen3 import SHOULDER
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 
 __all__ = ["IkStatus", "IkResult", "IkTarget", "solve_ik", "MAX_REACH"]
@@ -154,7 +155,7 @@ def solve_ik(
 
     qs, costs, position_errors, rotation_errors = jax.vmap(one_start)(starts)
     best = jnp.argmin(costs)
-    shoulder = jnp.array([0.0, 0.0, 0.28481], dtype)
+    shoulder = jnp.asarray(SHOULDER, dtype)
     reach = jnp.linalg.norm(target.position - shoulder)
     converged = (position_errors[best] <= float(position_tolerance)) & (
         rotation_errors[best] <= float(rotation_tolerance))

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armear_jax.arm.gen3 import JOINTS, LINKS
+from armear_jax.arm.gen3 import JOINTS, LINKS, SHOULDER
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.numerics import safe_norm
 
@@ -109,7 +109,7 @@ def clearances(arm: ArmModel, q: jax.Array, environment: Environment = Environme
         links = _point_segment_distance(face, start, end) - radius
         mics = safe_norm(frames.mic_positions - face[None, :], axis=-1)
         out["standoff"] = jnp.concatenate([links, mics])
-    shoulder = jnp.asarray([0.0, 0.0, 0.28481], start.dtype)
+    shoulder = jnp.asarray(SHOULDER, start.dtype)
     out["workspace"] = environment.workspace_radius - safe_norm(frames.end_effector_position - shoulder)
     return out
 
