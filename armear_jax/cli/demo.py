@@ -1,7 +1,7 @@
 """`armear demo`: localise and enhance a synthetic 16-channel scene, then report.
 
 A talker (speech-like test signal) and a directional noise source in free field around the
-example 16-mic array, mixed at the requested SNR on sub-array A (the paper's rule), plus a
+arm's 16 mics in the Stat. 1 pose (forward kinematics of the default layout), mixed at the requested SNR on sub-array A (the paper's rule), plus a
 little sensor noise. Oracle IRMs (eq. 1) feed the paper's SSL (whitened SRP-PHAT on
 sub-arrays A and B, α = 0.1, median azimuth) and the Souden MVDR with reference mic 16.
 """
@@ -56,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
     talker_doa = float(rng.uniform(0, 360)) if args.talker_doa is None else args.talker_doa % 360
     noise_doa = (talker_doa + float(rng.uniform(60, 300))) % 360 if args.noise_doa is None else args.noise_doa % 360
     n = int(args.seconds * aj.SAMPLE_RATE)
-    mics = aj.example_array()
+    from armear_jax import arm
+
+    mics = arm.mic_positions(arm.build_arm(), jnp.asarray(arm.named_pose("stat_1"), jnp.float32))  # [16, 3]
     talker = jnp.array([1.5 * np.cos(np.deg2rad(talker_doa)), 1.5 * np.sin(np.deg2rad(talker_doa)), 1.2], jnp.float32)
     noise_source = jnp.array([2.0 * np.cos(np.deg2rad(noise_doa)), 2.0 * np.sin(np.deg2rad(noise_doa)), 0.8], jnp.float32)
     key_speech, key_noise, key_sensor = jax.random.split(jax.random.PRNGKey(args.seed), 3)
@@ -174,7 +176,7 @@ def _write_report(out: Path, s: dict) -> None:
     stage_rows = "\n".join(f"| {name} | {sec:.2f} |" for name, sec in s["stage_seconds"].items())
     out.joinpath("report.md").write_text(f"""# armear demo report
 
-Synthetic free-field scene, example 16-mic array, oracle masks, SNR {s['snr_db']:.1f} dB on sub-array A, seed {s['seed']}.
+Synthetic free-field scene, the arm's 16 mics in the Stat. 1 pose (default layout), oracle masks, SNR {s['snr_db']:.1f} dB on sub-array A, seed {s['seed']}.
 
 | quantity | value |
 |---|---|
