@@ -263,3 +263,17 @@ def test_layout_loader_validates(tmp_path):
     custom = A.build_arm(A.load_layout(path))
     frames = A.forward_kinematics(custom, jnp.zeros(7, jnp.float32))
     assert float(frames.mic_positions[15, 2]) == pytest.approx(1.12586 + 0.1, abs=1e-4)  # bracelet z at q = 0
+
+
+def test_scene_builder_adds_room_talker_and_noise_without_moving_the_arm():
+    environment = A.Environment(talker=(1.2, 0.4, 0.55))
+    model = A.build_arm(world_extras=A.scene_xml(environment, noise_position=(-1.0, 1.5, 0.2)))
+    names = {model.mj_model.body(i).name for i in range(model.mj_model.nbody)}
+    assert {"talker", "noise_source"} <= names
+    for geom in ["floor", "table", "face_poster", "talker_speaker", "noise_speaker", "wall_+x"]:
+        assert model.mj_model.geom(geom).id >= 0
+    data = mujoco.MjData(model.mj_model)
+    mujoco.mj_kinematics(model.mj_model, data)
+    np.testing.assert_allclose(data.xpos[model.mj_model.body("talker").id], environment.talker, atol=1e-9)
+    q = jnp.asarray(A.named_pose("home"), jnp.float32)
+    np.testing.assert_allclose(A.mic_positions(model, q), A.mic_positions(A.build_arm(), q), atol=1e-6)
