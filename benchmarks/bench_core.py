@@ -166,6 +166,24 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
     row.update(loop_reference_weights_s=t_loop, ours_weights_s=t_weights, ratio_weights_vs_loop=t_loop / t_weights)
     print(f"  MVDR weights from SCMs: loop reference {t_loop * 1e3:.1f} ms, ours {t_weights * 1e3:.2f} ms "
           f"({t_loop / t_weights:.1f}x)", flush=True)
+
+    spec = aj.stft(mixture)
+    spec_np, masks_np = np.asarray(spec, complex), np.asarray(masks, float)
+
+    def loop_stage():
+        phi = reference.masked_scms(spec_np, masks_np)
+        w = reference.mvdr(*phi, 15, 1e-6)
+        return np.einsum("fc,cft->ft", np.conj(w), spec_np)
+
+    @jax.jit
+    def ours_stage(spec, m):
+        return aj.apply_weights(aj.mvdr_weights(*aj.masked_scms(spec, m)), spec)
+
+    _, t_loop_stage = timed(loop_stage, 1)
+    _, t_stage = timed(lambda: ours_stage(spec, masks), repeats)
+    row.update(loop_reference_stage_s=t_loop_stage, ours_stage_s=t_stage, ratio_stage_vs_loop=t_loop_stage / t_stage)
+    print(f"  MVDR from STFT and masks (SCMs, weights, apply): loop reference {t_loop_stage:.2f} s, ours "
+          f"{t_stage * 1e3:.2f} ms ({t_loop_stage / t_stage:.0f}x)", flush=True)
     return row
 
 
@@ -235,6 +253,9 @@ def main() -> None:
     print(f"| MVDR weights from the SCMs (257 bins, 16 ch) vs the loop reference of tests/reference.py | "
           f"{r['loop_reference_weights_s'] * 1e3:.1f} ms | {r['ours_weights_s'] * 1e3:.2f} ms | "
           f"**{r['ratio_weights_vs_loop']:.1f}x** | | |")
+    print(f"| MVDR from the STFT and masks (SCMs, weights, apply) vs the loop reference of tests/reference.py | "
+          f"{r['loop_reference_stage_s'] * 1e3:.0f} ms | {r['ours_stage_s'] * 1e3:.2f} ms | "
+          f"**{r['ratio_stage_vs_loop']:.0f}x** | | |")
     if results["batch"]:
         b = results["batch"]
         print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "
