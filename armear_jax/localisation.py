@@ -59,10 +59,6 @@ class SrpWeights(eqx.Module):
     def num_channels(self) -> int:
         return self.steering.shape[1]
 
-    @property
-    def num_directions(self) -> int:
-        return self.steering.shape[2]
-
 
 def _bin_range(frequency_range, sample_rate: float, config: StftConfig) -> tuple[int, int]:
     freqs = bin_frequencies(sample_rate, config)

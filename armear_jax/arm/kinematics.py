@@ -135,7 +135,6 @@ class ArmModel(eqx.Module):
     mic_sites: tuple[int, ...] = eqx.field(static=True)
     tool_sites: tuple[int, int, int] = eqx.field(static=True)
     capsule_geoms: tuple[int, ...] = eqx.field(static=True)
-    capsule_links: tuple[str, ...] = eqx.field(static=True)
 
     @property
     def capsule_radius(self) -> np.ndarray:
@@ -171,7 +170,6 @@ def build_arm(layout: MicLayout | None = None, world_extras: list[str] | None = 
         mic_sites=tuple(site(f"mic_{i + 1:02d}") for i in range(layout.num_mics)),
         tool_sites=(site("end_effector_link"), site("camera_color_frame"), site("camera_depth_frame")),
         capsule_geoms=tuple(geom(f"{link.name}_capsule") for link in LINKS),
-        capsule_links=tuple(link.name for link in LINKS),
     )
 
 

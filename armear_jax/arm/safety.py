@@ -178,9 +178,12 @@ def plan_trajectory(q_start, q_goal, speed_fraction: float = 0.3, step_rad: floa
 def check_trajectory(arm: ArmModel, waypoints, environment: Environment = Environment(),
                      margins: Margins = Margins()) -> SafetyReport:
     """`check_pose` at every waypoint ``[K, 7]``; the first failing waypoint is named."""
+    report = None
     for k, q in enumerate(np.asarray(waypoints)):
         report = check_pose(arm, q, environment, margins)
         if not report.ok:
             return SafetyReport(False, [f"waypoint {k} of {len(waypoints)}: {v}" for v in report.violations],
                                 report.minimum)
-    return SafetyReport(True, [], check_pose(arm, np.asarray(waypoints)[-1], environment, margins).minimum)
+    if report is None:
+        raise ValueError("`waypoints` must be [K, 7] with K >= 1; got none.")
+    return report

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax.arm.kinematics import build_arm, forward_kinematics
     from armear_jax.arm.layout import load_layout
     from armear_jax.arm.poses import named_pose
-    from armear_jax.arm.safety import Environment, check_pose
+    from armear_jax.arm.safety import check_pose
     from armear_jax.arm.scene import scene_xml
 
     try:
