@@ -16,6 +16,7 @@ __all__ = [
     "safe_abs",
     "safe_norm",
     "safe_divide",
+    "segment_distance",
     "phase_normalise",
     "hermitian_part",
     "diagonal_load",
@@ -110,3 +111,15 @@ def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
         factor = augmented[..., :, k : k + 1] - jnp.broadcast_to(eye[:, k : k + 1], augmented.shape[:-1] + (1,))
         augmented = augmented - factor * pivot_row  # zero column k off the pivot, row k becomes the pivot row
     return augmented[..., :, c:]
+
+
+def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
+    """Shortest distance between segments ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each), grad-safe."""
+    u, v, w = a1 - a0, b1 - b0, a0 - b0
+    a, b, c = jnp.sum(u * u, -1), jnp.sum(u * v, -1), jnp.sum(v * v, -1)
+    d, e = jnp.sum(u * w, -1), jnp.sum(v * w, -1)
+    den = a * c - b * b
+    s = jnp.clip(jnp.where(den > 1e-12, (b * e - c * d) / jnp.where(den > 1e-12, den, 1.0), 0.0), 0.0, 1.0)
+    t = jnp.clip((b * s + e) / jnp.maximum(c, 1e-12), 0.0, 1.0)
+    s = jnp.clip((b * t - d) / jnp.maximum(a, 1e-12), 0.0, 1.0)
+    return safe_norm(w + s[..., None] * u - t[..., None] * v, axis=-1)

@@ -16,9 +16,9 @@ import numpy as np
 
 from armear_jax.arm.gen3 import JOINTS, LINKS, SHOULDER
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
-from armear_jax.numerics import safe_norm
+from armear_jax.numerics import safe_norm, segment_distance
 
-__all__ = ["Environment", "Margins", "SafetyReport", "segment_distance", "clearances", "check_pose",
+__all__ = ["Environment", "Margins", "SafetyReport", "clearances", "check_pose",
            "plan_trajectory", "check_trajectory", "SELF_COLLISION_PAIRS"]
 
 # Non-adjacent link capsules (indices into LINKS). Pairs two apart share a short link and
@@ -63,18 +63,6 @@ class SafetyReport(NamedTuple):
     ok: bool
     violations: list[str]
     minimum: dict[str, float]  # smallest clearance of each kind
-
-
-def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
-    """Shortest distance between segments ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each), grad-safe."""
-    u, v, w = a1 - a0, b1 - b0, a0 - b0
-    a, b, c = jnp.sum(u * u, -1), jnp.sum(u * v, -1), jnp.sum(v * v, -1)
-    d, e = jnp.sum(u * w, -1), jnp.sum(v * w, -1)
-    den = a * c - b * b
-    s = jnp.clip(jnp.where(den > 1e-12, (b * e - c * d) / jnp.where(den > 1e-12, den, 1.0), 0.0), 0.0, 1.0)
-    t = jnp.clip((b * s + e) / jnp.maximum(c, 1e-12), 0.0, 1.0)
-    s = jnp.clip((b * t - d) / jnp.maximum(a, 1e-12), 0.0, 1.0)
-    return safe_norm(w + s[..., None] * u - t[..., None] * v, axis=-1)
 
 
 def _point_segment_distance(p, a0, a1):

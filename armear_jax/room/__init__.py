@@ -1,0 +1,30 @@
+"""The room: shoebox image-source acoustics in JAX, noise fields, industrial noises and scenes.
+
+Positions are metres in the robot base frame; transfer functions ``[F, C]``, impulse
+responses ``[C, L]``, rendered signals ``[C, N]``.
+"""
+
+from armear_jax.room.directivity import CARDIOID as CARDIOID
+from armear_jax.room.directivity import LOUDSPEAKER as LOUDSPEAKER
+from armear_jax.room.directivity import OMNI as OMNI
+from armear_jax.room.directivity import SHOTGUN as SHOTGUN
+from armear_jax.room.directivity import SUPERCARDIOID as SUPERCARDIOID
+from armear_jax.room.directivity import Directivity as Directivity
+from armear_jax.room.fields import diffuse_coherence as diffuse_coherence
+from armear_jax.room.fields import diffuse_noise as diffuse_noise
+from armear_jax.room.fields import position_from_doa as position_from_doa
+from armear_jax.room.propagation import Paths as Paths
+from armear_jax.room.propagation import Shadowing as Shadowing
+from armear_jax.room.propagation import band_partition as band_partition
+from armear_jax.room.propagation import convolve as convolve
+from armear_jax.room.propagation import image_paths as image_paths
+from armear_jax.room.propagation import room_impulse_response as room_impulse_response
+from armear_jax.room.propagation import tail_energy as tail_energy
+from armear_jax.room.propagation import transfer_function as transfer_function
+from armear_jax.room.shoebox import OCTAVE_BANDS as OCTAVE_BANDS
+from armear_jax.room.shoebox import Room as Room
+from armear_jax.room.shoebox import absorption_from_rt60 as absorption_from_rt60
+from armear_jax.room.shoebox import image_indices as image_indices
+from armear_jax.room.shoebox import image_positions as image_positions
+from armear_jax.room.shoebox import rt60_of as rt60_of
+from armear_jax.room.shoebox import shoebox as shoebox
