@@ -185,10 +185,10 @@ def _place_impulses(delay_samples: jax.Array, amplitude: jax.Array, length: int)
     h = KERNEL_HALF_WIDTH
     taps = jnp.arange(-h + 1, h + 1, dtype=delay_samples.dtype)  # [K]
     base = jnp.floor(jax.lax.stop_gradient(delay_samples))
-    offset = base[..., None] + taps - delay_samples[..., None]  # [C, I, K] tap time minus delay
+    offset = base[..., None] + taps[None, None, :] - delay_samples[..., None]  # [C, I, K] tap time minus delay
     window = 0.5 * (1.0 + jnp.cos(jnp.pi * offset / h))
     values = amplitude[..., None] * window * jnp.sinc(offset)
-    index = (base[..., None] + taps).astype(jnp.int32)
+    index = (base[..., None] + taps[None, None, :]).astype(jnp.int32)
     channel = jnp.broadcast_to(jnp.arange(index.shape[-3])[:, None, None], index.shape)
     out = jnp.zeros((index.shape[-3], length), amplitude.dtype)
     return out.at[channel.reshape(-1), index.reshape(-1)].add(values.reshape(-1), mode="drop")

@@ -31,7 +31,7 @@ __all__ = [
 ]
 
 OCTAVE_BANDS = (125.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0)
-_SABINE = 24.0 * np.log(10.0) / SPEED_OF_SOUND  # 0.1611 s/m: RT60 = _SABINE V / (S a)
+_SABINE = float(24.0 * np.log(10.0) / SPEED_OF_SOUND)  # 0.1611 s/m: RT60 = _SABINE V / (S a)
 
 
 class Room(eqx.Module):
