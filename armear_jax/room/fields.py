@@ -31,8 +31,8 @@ def diffuse_noise(key: jax.Array, mics: jax.Array, num_samples: int, sample_rate
     """Diffuse noise ``[C, N]`` at `mics` ``[C, 3]`` with the sinc coherence at every DFT bin.
 
     From C independent `signals` ``[C, N]`` (e.g. one industrial noise type at several seeds),
-    or white Gaussian noise of unit variance when None. Per bin, ``X = V sqrt(Λ) Z`` with
-    ``Γ = V Λ Vᵀ``; each output keeps its input's power spectrum on average.
+    or white Gaussian noise of unit variance when None. Per bin, ``X = Γ^½ Z`` with the
+    symmetric square root ``Γ^½ = V sqrt(Λ) Vᵀ``; each output keeps its input's power spectrum on average.
     """
     c = mics.shape[0]
     if signals is None:
@@ -40,7 +40,10 @@ def diffuse_noise(key: jax.Array, mics: jax.Array, num_samples: int, sample_rate
     _checks.check_axis(signals, 0, c, "signals", "[C, N]", "one independent signal per mic")
     freqs = jnp.asarray(np.fft.rfftfreq(num_samples, 1.0 / sample_rate), mics.dtype)
     eigenvalues, vectors = jnp.linalg.eigh(diffuse_coherence(mics, freqs, speed_of_sound))  # [F, C], [F, C, C]
-    mixing = vectors * jnp.sqrt(jnp.maximum(eigenvalues, 0.0))[:, None, :]  # [F, C, C]
+    # the symmetric square root Γ^½ = V sqrt(Λ) Vᵀ is unique (eigenvector signs and rotations within
+    # repeated eigenvalues cancel), so a key gives the same noise however the call is batched
+    root = jnp.sqrt(jnp.maximum(eigenvalues, 0.0))
+    mixing = jnp.einsum("fce,fe,fde->fcd", vectors, root, vectors)  # [F, C, C]
     spectrum = jnp.fft.rfft(signals, axis=-1)  # [C, F]
     real = jnp.einsum("fcd,df->cf", mixing, spectrum.real)
     imag = jnp.einsum("fcd,df->cf", mixing, spectrum.imag)

@@ -1,0 +1,273 @@
+"""Declarative scenes, the devices the paper compares, the paper's mixing rule and its grids.
+
+A `Scene` says what is in the room (size, RT60, a talker, noise sources by type and
+position or diffuse); a device says where the mics are (the arm in a pose, a fixed array,
+the shotgun mic). `render` turns a scene and its devices into per-device mixtures with
+the speech and noise images kept per channel. Mixing follows the paper: the noise gain
+makes the SNR on the first four mics of the reference device (sub-array A of the optimised
+array) equal the target, and that same gain is applied to every device of the test case.
+Frames: the robot base frame, metres; the default room has the base at the centre of
+its floor plan on a 0.75 m table, as `arm.Environment`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Iterator, Mapping
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from armear_jax.room.directivity import LOUDSPEAKER, SHOTGUN, Directivity
+from armear_jax.room.fields import diffuse_noise, position_from_doa
+from armear_jax.room.industrial import NOISE_TYPES, industrial_noise
+from armear_jax.room.propagation import Shadowing, convolve, room_impulse_response
+from armear_jax.room.shoebox import Room, shoebox
+from armear_jax.stft import SAMPLE_RATE
+
+__all__ = [
+    "Talker", "NoiseSource", "Scene", "ArmDevice", "FixedArray", "ShotgunMic", "Rendered",
+    "device_geometry", "square_array", "render", "render_images", "noise_gain",
+    "TestCase", "ssl_grid", "enhancement_grid", "overall_grid", "case_scene",
+    "SSL_SPEECH_DOAS", "NOISE_DOAS", "ENHANCEMENT_SPEECH_DOAS", "OVERALL_DOA_PAIRS", "SNRS_DB",
+]
+
+SSL_SPEECH_DOAS = tuple(range(0, 360, 20))
+NOISE_DOAS = tuple(range(10, 360, 20))
+ENHANCEMENT_SPEECH_DOAS = (45, 135, 225, 315)
+OVERALL_DOA_PAIRS = ((30, 270), (60, 240), (90, 340), (120, 270), (140, 20), (170, 300))
+SNRS_DB = (-5.0, 0.0, 5.0, 10.0)
+
+
+def _facing_base(position) -> tuple[float, float, float]:
+    p = np.asarray(position, float)
+    d = -np.array([p[0], p[1], 0.0])
+    return tuple(d / max(np.linalg.norm(d), 1e-9))
+
+
+@dataclasses.dataclass(frozen=True)
+class Talker:
+    """The talker's mouth (the loudspeaker) at `position`, facing `axis` (default: toward the base)."""
+
+    position: tuple[float, float, float]
+    axis: tuple[float, float, float] | None = None
+    pattern: Directivity = LOUDSPEAKER
+
+    def facing(self) -> tuple[float, float, float]:
+        return self.axis if self.axis is not None else _facing_base(self.position)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseSource:
+    """An industrial noise `kind` from a loudspeaker at `position`, or a diffuse field if None."""
+
+    kind: str
+    position: tuple[float, float, float] | None = None
+    seed: int = 0
+    axis: tuple[float, float, float] | None = None
+    pattern: Directivity = LOUDSPEAKER
+
+    def __post_init__(self):
+        if self.kind not in NOISE_TYPES:
+            raise ValueError(f"`kind` must be one of {NOISE_TYPES}; got {self.kind!r}.")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """A room with a talker and noises. `corner` None puts the base at the centre, 0.75 m up."""
+
+    talker: Talker
+    noises: tuple[NoiseSource, ...]
+    size: tuple[float, float, float] = (5.0, 5.0, 2.75)
+    rt60: float = 0.4
+    corner: tuple[float, float, float] | None = None
+    snr_db: float = 0.0
+    order: int = 6
+    tail: bool = True
+    seed: int = 0
+
+    def room(self, dtype=jnp.float32) -> Room:
+        return shoebox(self.size, rt60=self.rt60, corner=self.corner, dtype=dtype)
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmDevice:
+    """The 16 arm mics with the arm at joint angles `q` ``[7]`` (rad); `shadowing` lets the links shadow paths."""
+
+    q: tuple[float, ...]
+    shadowing: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class FixedArray:
+    """Omni mics at fixed base-frame `positions` ``[C, 3]``."""
+
+    positions: tuple[tuple[float, float, float], ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class ShotgunMic:
+    """One directional mic at `position` aimed at `target` (the paper mounts it near the end effector)."""
+
+    position: tuple[float, float, float]
+    target: tuple[float, float, float]
+    pattern: Directivity = SHOTGUN
+
+
+def square_array(centre=(-0.35, 0.0, 0.35), pitch: float = 0.08) -> FixedArray:
+    """The paper's Stat. 4: a conventional 16-mic 4 x 4 planar square (`pitch` m), horizontal, not on the arm.
+
+    The paper gives no geometry; we place it on a mast behind the base, clear of the arm.
+    """
+    offsets = (np.arange(4) - 1.5) * pitch
+    grid = [(centre[0] + x, centre[1] + y, centre[2]) for x in offsets for y in offsets]
+    return FixedArray(tuple(grid))
+
+
+@functools.lru_cache(maxsize=1)
+def _arm():
+    from armear_jax.arm import build_arm
+
+    return build_arm()
+
+
+def device_geometry(device, dtype=jnp.float32) -> tuple[jax.Array, dict]:
+    """Mic positions ``[C, 3]`` and the `image_paths` pattern arguments of a device."""
+    if isinstance(device, ArmDevice):
+        from armear_jax.arm import forward_kinematics
+
+        arm = _arm()
+        frames = forward_kinematics(arm, jnp.asarray(device.q, jnp.float32))
+        patterns = {}
+        if device.shadowing:
+            patterns["shadowing"] = Shadowing(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
+                                              jnp.asarray(arm.capsule_radius, dtype))
+        return frames.mic_positions.astype(dtype), patterns
+    if isinstance(device, FixedArray):
+        return jnp.asarray(device.positions, dtype), {}
+    if isinstance(device, ShotgunMic):
+        p, t = np.asarray(device.position, float), np.asarray(device.target, float)
+        axis = (t - p) / np.linalg.norm(t - p)
+        return jnp.asarray(p[None], dtype), {"mic_pattern": device.pattern, "mic_axes": jnp.asarray(axis[None], dtype)}
+    raise TypeError(f"`device` must be an ArmDevice, FixedArray or ShotgunMic; got {type(device).__name__}.")
+
+
+def render_images(room: Room, source: jax.Array, mics: jax.Array, signal: jax.Array, key: jax.Array,
+                  rir_length: int, order: int = 6, tail: bool = True, **patterns) -> jax.Array:
+    """Image ``[C, N]`` of `signal` ``[N]`` from `source` ``[3]`` at `mics` ``[C, 3]``: pure JAX, vmap over sources."""
+    rirs = room_impulse_response(room, source, mics, rir_length, order, tail=tail, key=key, **patterns)
+    return convolve(signal, rirs)
+
+
+class Rendered(NamedTuple):
+    """One device's signals: `mixture` = `speech` + `noise`, each ``[C, N]``; `gain` applied to the noise."""
+
+    mixture: np.ndarray
+    speech: np.ndarray
+    noise: np.ndarray
+    gain: float
+
+
+def noise_gain(speech_a: np.ndarray, noise_a: np.ndarray, snr_db: float) -> float:
+    """Gain on `noise_a` ``[4, N]`` that makes ``10 log10(Σ speech² / Σ (g noise)²)`` equal `snr_db`."""
+    ratio = np.sum(np.asarray(speech_a, np.float64) ** 2) / max(np.sum(np.asarray(noise_a, np.float64) ** 2), 1e-30)
+    return float(np.sqrt(ratio / 10 ** (snr_db / 10)))
+
+
+def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, reference: str | None = None,
+           sample_rate: float = SAMPLE_RATE) -> dict[str, Rendered]:
+    """Render `scene` for each device with the dry `speech` ``[N]``; returns ``{name: Rendered}``.
+
+    The noise gain comes from the first four mics of `reference` (default: the first device)
+    and serves every device. Noise signals are `industrial_noise` of each source's kind and
+    seed; a diffuse source mixes one independent signal per mic with the sinc coherence.
+    """
+    if not devices:
+        raise ValueError("`devices` is empty; give at least one device to render.")
+    reference = next(iter(devices)) if reference is None else reference
+    if reference not in devices:
+        raise ValueError(f"`reference` {reference!r} is not one of the devices {list(devices)}.")
+    room = scene.room()
+    n = int(np.asarray(speech).shape[-1])
+    rir_length = int(np.ceil((0.05 + scene.rt60) * sample_rate))
+    key = jax.random.PRNGKey(scene.seed)
+    talker_axis = jnp.asarray(scene.talker.facing(), jnp.float32)
+    images = {}
+    for name, device in devices.items():
+        mics, patterns = device_geometry(device)
+        k_speech, *k_noise = jax.random.split(key, 1 + len(scene.noises))
+        speech_image = render_images(room, jnp.asarray(scene.talker.position, jnp.float32), mics,
+                                     jnp.asarray(speech, jnp.float32), k_speech, rir_length, scene.order, scene.tail,
+                                     source_pattern=scene.talker.pattern, source_axis=talker_axis, **patterns)
+        noise_image = jnp.zeros_like(speech_image)
+        for source, k in zip(scene.noises, k_noise):
+            if source.position is None:
+                signals = np.stack([industrial_noise(source.kind, n, source.seed * 1000 + c, sample_rate)
+                                    for c in range(mics.shape[0])])
+                noise_image = noise_image + diffuse_noise(k, mics, n, sample_rate, signals=jnp.asarray(signals))
+            else:
+                axis = jnp.asarray(source.axis if source.axis is not None else _facing_base(source.position),
+                                   jnp.float32)
+                signal = jnp.asarray(industrial_noise(source.kind, n, source.seed, sample_rate))
+                noise_image = noise_image + render_images(
+                    room, jnp.asarray(source.position, jnp.float32), mics, signal, k, rir_length, scene.order,
+                    scene.tail, source_pattern=source.pattern, source_axis=axis, **patterns)
+        images[name] = (np.asarray(speech_image), np.asarray(noise_image))
+    ref_speech, ref_noise = images[reference]
+    if ref_speech.shape[0] < 4:
+        raise ValueError(f"the reference device {reference!r} has {ref_speech.shape[0]} mics; the SNR rule needs "
+                         "its first four (sub-array A).")
+    gain = noise_gain(ref_speech[:4], ref_noise[:4], scene.snr_db)
+    return {name: Rendered(s + gain * b, s, gain * b, gain) for name, (s, b) in images.items()}
+
+
+class TestCase(NamedTuple):
+    """One mixture of a paper grid: DoAs in degrees, a noise type, the SNR, and the speech segment index."""
+
+    speech_doa: float
+    noise_doa: float
+    noise_type: str
+    snr_db: float
+    segment: int
+
+
+def ssl_grid(snrs=SNRS_DB) -> Iterator[TestCase]:
+    """The SSL experiment: 18 speech DoAs x 18 noise DoAs x 6 types per SNR (1,944 each), one segment."""
+    for snr in snrs:
+        for s in SSL_SPEECH_DOAS:
+            for d in NOISE_DOAS:
+                for kind in NOISE_TYPES:
+                    yield TestCase(float(s), float(d), kind, float(snr), 0)
+
+
+def enhancement_grid(snrs=SNRS_DB, segments: int = 4) -> Iterator[TestCase]:
+    """The enhancement experiment: 4 speech DoAs x 4 segments x 18 noise DoAs x 6 types per SNR (1,728
+    per device; the paper's 10,368 "per SNR" is 1,728 x its 6 devices)."""
+    for snr in snrs:
+        for s in ENHANCEMENT_SPEECH_DOAS:
+            for seg in range(segments):
+                for d in NOISE_DOAS:
+                    for kind in NOISE_TYPES:
+                        yield TestCase(float(s), float(d), kind, float(snr), seg)
+
+
+def overall_grid(snrs=SNRS_DB, segments: int = 4) -> Iterator[TestCase]:
+    """The overall-system experiment: the paper's 6 (speech, noise) DoA pairs x 4 segments x 6 types x 4 SNRs."""
+    for snr in snrs:
+        for s, d in OVERALL_DOA_PAIRS:
+            for seg in range(segments):
+                for kind in NOISE_TYPES:
+                    yield TestCase(float(s), float(d), kind, float(snr), seg)
+
+
+def case_scene(case: TestCase, speech_distance: float = 1.5, noise_distance: float = 2.0,
+               talker_height: float = 0.45, noise_height: float = 0.25, seed: int = 0, **scene) -> Scene:
+    """The `Scene` of one grid case: the talker `speech_distance` m from the base at `talker_height`
+    (m above the table; 1.2 m above the floor), the noise loudspeaker likewise; other `Scene` fields via `scene`."""
+    talker = Talker(tuple(position_from_doa(case.speech_doa, speech_distance, talker_height)))
+    noise = NoiseSource(case.noise_type, tuple(position_from_doa(case.noise_doa, noise_distance, noise_height)),
+                        seed=seed * 100 + case.segment)
+    return Scene(talker, (noise,), snr_db=case.snr_db, seed=seed, **scene)
