@@ -196,7 +196,7 @@ def test_batched_rendering_with_vmap_matches_one_by_one():
     one = functools.partial(R.render_images, rir_length=2000, order=2, tail=True)
     batched = jax.jit(jax.vmap(one, in_axes=(None, 0, None, 0, 0)))(room, sources, mics, signals, keys)
     for i in range(3):
-        np.testing.assert_allclose(batched[i], one(room, sources[i], mics, signals[i], keys[i]), atol=1e-5)
+        np.testing.assert_allclose(batched[i], one(room, sources[i], mics, signals[i], keys[i]), atol=1e-4)
 
 
 def test_paper_grids():

@@ -13,6 +13,7 @@ functions ``[F, C]``; impulse responses ``[C, L]``.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -49,7 +50,8 @@ __all__ = [
     "KERNEL_HALF_WIDTH",
 ]
 
-KERNEL_HALF_WIDTH = 32  # taps each side of the Hann-windowed sinc fractional delay
+KERNEL_HALF_WIDTH = 31  # taps each side of the Hann-windowed sinc fractional delay (63 taps)
+_FARROW_DEGREE = 6  # polynomial degree of the Farrow fractional delay
 _TAPER_WIDTH = 0.25  # m: images fade out, and the tail fades in, over this distance
 _DIRECTIONS = 512  # quasi-uniform directions for the tail's mean decay
 
@@ -159,51 +161,111 @@ def band_partition(freqs: jax.Array, bands: tuple[float, ...]) -> jax.Array:
     return low_w + high_w
 
 
-def transfer_function(room: Room, source: jax.Array, mics: jax.Array, freqs: jax.Array, order: int = 6,
+def _uniform_step(freqs) -> float | None:
+    """The spacing of a concrete, evenly spaced frequency grid, else None."""
+    if isinstance(freqs, jax.core.Tracer) or np.ndim(freqs) != 1 or len(freqs) < 4:
+        return None
+    f = np.asarray(freqs, np.float64)
+    step = np.diff(f)
+    return float(step[0]) if step[0] > 0 and np.allclose(step, step[0], rtol=1e-6, atol=1e-9) else None
+
+
+def _grid_sum(amplitude: jax.Array, delay: jax.Array, start: float, step: float, count: int) -> jax.Array:
+    """``Σ_i a_bci exp(-j 2π (start + k step) τ_ci)`` for k < `count`: ``[B, C, count]``, as small GEMMs.
+
+    With ``k = S q + s``, the phase factors split into ``exp(-j 2π (start + s step) τ)`` (S of
+    them) and ``exp(-j 2π q S step τ)`` (Q of them), so 2√F exponentials per path replace F and the
+    sum over images becomes a matrix product per mic.
+    """
+    s_count = int(np.ceil(np.sqrt(count)))
+    q_count = int(np.ceil(count / s_count))
+    s = jnp.asarray(start + step * np.arange(s_count), delay.dtype)
+    q = jnp.asarray(step * s_count * np.arange(q_count), delay.dtype)
+    inner = -2.0 * jnp.pi * delay[:, None, :] * s[None, :, None]  # [C, S, I]
+    outer = -2.0 * jnp.pi * delay[:, None, :] * q[None, :, None]  # [C, Q, I]
+    u_re = amplitude[:, :, None, :] * jnp.cos(inner)[None]  # [B, C, S, I]
+    u_im = amplitude[:, :, None, :] * jnp.sin(inner)[None]
+    v_re, v_im = jnp.cos(outer), jnp.sin(outer)  # [C, Q, I]
+    real = jnp.einsum("bcsi,cqi->bcqs", u_re, v_re) - jnp.einsum("bcsi,cqi->bcqs", u_im, v_im)
+    imag = jnp.einsum("bcsi,cqi->bcqs", u_re, v_im) + jnp.einsum("bcsi,cqi->bcqs", u_im, v_re)
+    shape = amplitude.shape[:2] + (q_count * s_count,)
+    return real.reshape(shape)[..., :count], imag.reshape(shape)[..., :count]
+
+
+def transfer_function(room: Room, source: jax.Array, mics: jax.Array, freqs, order: int = 6,
                       speed_of_sound: float = SPEED_OF_SOUND, **patterns) -> jax.Array:
     """Acoustic transfer functions ``[F, C]`` from `source` ``[3]`` to `mics` ``[C, 3]`` at `freqs` ``[F]`` Hz.
 
     ``H(f, c) = Σ_i g(f, c, i) / r_ci · exp(-j 2π f r_ci / c)`` over the images up to `order`
     (no stochastic tail); differentiable in the positions, the room and the absorption.
-    `patterns` are `image_paths`' directivity and shadowing arguments. Memory ``F · C · I``.
+    `patterns` are `image_paths`' directivity and shadowing arguments. A concrete, evenly
+    spaced `freqs` (e.g. the STFT bins) takes a factored path (2√F exponentials per path and
+    small GEMMs); any other grid sums directly (memory ``F · C · I``).
     """
     paths = image_paths(room, source, mics, order, **patterns)
-    weights = band_partition(freqs, paths.bands)  # [B, F]
-    amplitude = jnp.einsum("bf,bci->fci", weights, paths.gain) / paths.distance[None]
-    phase = (-2.0 * jnp.pi / speed_of_sound) * freqs[:, None, None] * paths.distance[None]  # [F, C, I]
-    real = jnp.sum(amplitude * jnp.cos(phase), axis=-1)
-    imag = jnp.sum(amplitude * jnp.sin(phase), axis=-1)
+    weights = band_partition(jnp.asarray(freqs, mics.dtype), paths.bands)  # [B, F]
+    amplitude = paths.gain / paths.distance[None]  # [B, C, I]
+    delay = paths.distance / speed_of_sound  # [C, I]
+    step = _uniform_step(freqs)
+    if step is not None:
+        real, imag = _grid_sum(amplitude, delay, float(np.asarray(freqs)[0]), step, len(freqs))  # [B, C, F]
+        return jax.lax.complex(jnp.einsum("bf,bcf->fc", weights, real), jnp.einsum("bf,bcf->fc", weights, imag))
+    freqs = jnp.asarray(freqs, mics.dtype)
+    per_frequency = jnp.einsum("bf,bci->fci", weights, amplitude)
+    phase = -2.0 * jnp.pi * freqs[:, None, None] * delay[None]  # [F, C, I]
+    real = jnp.sum(per_frequency * jnp.cos(phase), axis=-1)
+    imag = jnp.sum(per_frequency * jnp.sin(phase), axis=-1)
     return jax.lax.complex(real, imag)
 
 
-def _place_impulses(delay_samples: jax.Array, amplitude: jax.Array, length: int) -> jax.Array:
-    """Sum of band-limited impulses: ``[C, L]`` from delays and amplitudes ``[..., C, I]``.
+@functools.lru_cache(maxsize=4)
+def _farrow_coefficients(half_width: int, degree: int) -> np.ndarray:
+    """``[P+1, 2H+1]``: per tap m, the polynomial in δ ∈ [-½, ½] that fits the Hann-windowed sinc
+    ``w(m - δ) sinc(m - δ)`` (a Farrow structure; degree 6 fits within 5e-6)."""
+    taps = np.arange(-half_width, half_width + 1)
+    delta = 0.5 * np.cos(np.linspace(0.0, np.pi, 8 * (degree + 1)))  # Chebyshev-like nodes
+    x = taps[None, :] - delta[:, None]
+    kernel = 0.5 * (1.0 + np.cos(np.pi * x / (half_width + 1))) * np.sinc(x)
+    coefficients, *_ = np.linalg.lstsq(np.vander(delta, degree + 1, increasing=True), kernel, rcond=None)
+    return coefficients
 
-    Each impulse is a Hann-windowed sinc centred on its fractional delay, continuous in the
-    delay (so gradients flow through positions); taps past either end are dropped.
+
+def _impulse_spectra(delay_samples: jax.Array, amplitude: jax.Array, length: int, fft_size: int) -> jax.Array:
+    """DFTs ``[B, C, fft_size//2+1]`` of band-limited impulses, delays ``[C, I]``, amplitudes ``[B, C, I]``.
+
+    Farrow structure: an impulse at ``n0 + δ`` (n0 the nearest sample) puts ``a δ^p`` at n0 in
+    comb p; the combs are filtered by fixed polynomial taps and summed, in the DFT domain. Each
+    impulse costs P+1 scatter-adds instead of 2H+1 kernel evaluations, and the result is a
+    smooth function of the delay (gradients flow through positions). Samples ``[0, length)`` of
+    the inverse DFT are the response (time 0 first); taps outside are cut, none wrap in.
     """
-    h = KERNEL_HALF_WIDTH
-    taps = jnp.arange(-h + 1, h + 1, dtype=delay_samples.dtype)  # [K]
-    base = jnp.floor(jax.lax.stop_gradient(delay_samples))
-    offset = base[..., None] + taps[None, None, :] - delay_samples[..., None]  # [C, I, K] tap time minus delay
-    window = 0.5 * (1.0 + jnp.cos(jnp.pi * offset / h))
-    values = amplitude[..., None] * window * jnp.sinc(offset)
-    index = (base[..., None] + taps[None, None, :]).astype(jnp.int32)
-    channel = jnp.broadcast_to(jnp.arange(index.shape[-3])[:, None, None], index.shape)
-    out = jnp.zeros((index.shape[-3], length), amplitude.dtype)
-    return out.at[channel.reshape(-1), index.reshape(-1)].add(values.reshape(-1), mode="drop")
-
-
-def _combine_bands(per_band: jax.Array, bands: tuple[float, ...], sample_rate: float) -> jax.Array:
-    """Filter band RIRs ``[B, C, L]`` by `band_partition` (zero phase, no wrap) and sum: ``[C, L]``."""
-    if per_band.shape[0] == 1:
-        return per_band[0]
-    length = per_band.shape[-1]
-    freqs = jnp.asarray(np.fft.rfftfreq(2 * length, 1.0 / sample_rate), per_band.dtype)
-    weights = band_partition(freqs, bands)  # [B, F]
-    spectrum = jnp.fft.rfft(per_band, n=2 * length, axis=-1)
-    joined = jnp.einsum("bf,bcf->cf", weights.astype(spectrum.dtype), spectrum)
-    return jnp.fft.irfft(joined, n=2 * length, axis=-1)[:, :length]
+    h, degree = KERNEL_HALF_WIDTH, _FARROW_DEGREE
+    comb_length = length + 2 * h
+    if fft_size < comb_length:
+        raise ValueError(f"`fft_size` {fft_size} must be at least length + {2 * h}.")
+    base = jnp.round(jax.lax.stop_gradient(delay_samples))
+    frac = delay_samples - base  # [C, I] in [-1/2, 1/2]
+    powers = [jnp.ones_like(frac)]
+    for _ in range(degree):
+        powers.append(powers[-1] * frac)  # products, not pow (exp/log per element)
+    powers = jnp.stack(powers)  # [P+1, C, I]
+    values = powers[:, None] * amplitude[None]  # [P+1, B, C, I]
+    c, bands = delay_samples.shape[0], amplitude.shape[0]
+    index = (base + h).astype(jnp.int32)  # comb index: time n0 sits at n0 + H
+    valid = (index >= 0) & (index < comb_length)
+    flat = jnp.where(valid, index + comb_length * jnp.arange(c, dtype=jnp.int32)[:, None], c * comb_length)
+    rows = jnp.moveaxis(values, (2, 3), (0, 1)).reshape(-1, (degree + 1) * bands)  # [C*I, (P+1)*B]
+    combs = jnp.zeros((c * comb_length, (degree + 1) * bands), values.dtype)
+    combs = combs.at[flat.reshape(-1)].add(rows, mode="drop").reshape(c, comb_length, (degree + 1) * bands)
+    combs = jnp.swapaxes(combs, 1, 2).reshape(c, degree + 1, bands, comb_length)  # FFT along the last axis
+    # tap m at index (m + H - 2H) mod fft_size, so comb n0 + H and tap m meet at output n0 + m
+    taps = np.zeros((degree + 1, fft_size))
+    taps[:, : 2 * h + 1] = _farrow_coefficients(h, degree)
+    tap_spectra = np.fft.rfft(np.roll(taps, -2 * h, axis=-1), axis=-1)  # [P+1, F]
+    comb_spectra = jnp.fft.rfft(combs, n=fft_size, axis=-1)  # [C, P+1, B, F]
+    real = jnp.asarray(tap_spectra.real, amplitude.dtype)
+    imag = jnp.asarray(tap_spectra.imag, amplitude.dtype)
+    return jnp.einsum("pf,cpbf->bcf", jax.lax.complex(real, imag), comb_spectra)
 
 
 def tail_energy(room: Room, times: jax.Array, bands: tuple[float, ...], source_pattern: Directivity = OMNI,
@@ -248,7 +310,10 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
     if tail:
         radius = complete_radius(room, order) - 2.0 * _TAPER_WIDTH
         amplitude = amplitude * jax.nn.sigmoid((radius - paths.distance) / (0.25 * _TAPER_WIDTH))[None]
-    per_band = jax.vmap(lambda a: _place_impulses(delay, a, length))(amplitude)  # [B, C, L]
+    banded = len(paths.bands) > 1
+    needed = (2 * length if banded else length) + 2 * KERNEL_HALF_WIDTH  # room for zero-phase band filters
+    fft_size = 1 << (needed - 1).bit_length()  # powers of two are several times faster in XLA's FFT
+    spectra = _impulse_spectra(delay, amplitude, length, fft_size)  # [B, C, F]
     if tail:
         times = jnp.arange(length, dtype=mics.dtype) / sample_rate
         energy = tail_energy(room, times, paths.bands, patterns.get("source_pattern", OMNI),
@@ -257,8 +322,13 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
         envelope = jnp.sqrt(energy) * fade_in[None, :]
         # One realisation shared by the bands, so the band partition (summing to 1) keeps its energy.
         noise = diffuse_noise(key, jax.lax.stop_gradient(mics), length, sample_rate, speed_of_sound)  # [C, L]
-        per_band = per_band + envelope[:, None, :] * noise[None]
-    return _combine_bands(per_band, paths.bands, sample_rate)
+        spectra = spectra + jnp.fft.rfft(envelope[:, None, :] * noise[None], n=fft_size, axis=-1)
+    if banded:
+        freqs = jnp.asarray(np.fft.rfftfreq(fft_size, 1.0 / sample_rate), mics.dtype)
+        spectrum = jnp.einsum("bf,bcf->cf", band_partition(freqs, paths.bands).astype(spectra.dtype), spectra)
+    else:
+        spectrum = spectra[0]
+    return jnp.fft.irfft(spectrum, n=fft_size, axis=-1)[:, :length]
 
 
 def convolve(signal: jax.Array, rirs: jax.Array) -> jax.Array:
