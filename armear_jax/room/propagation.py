@@ -161,6 +161,20 @@ def band_partition(freqs: jax.Array, bands: tuple[float, ...]) -> jax.Array:
     return low_w + high_w
 
 
+def _fast_size(n: int) -> int:
+    """The smallest 5-smooth integer >= n (XLA's FFT is several times slower on sizes with large primes)."""
+    best = 1 << (n - 1).bit_length()
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            size = p35 * (1 << max(0, (n - 1) // p35).bit_length()) if p35 < n else p35
+            best = min(best, size)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def _uniform_step(freqs) -> float | None:
     """The spacing of a concrete, evenly spaced frequency grid, else None."""
     if isinstance(freqs, jax.core.Tracer) or np.ndim(freqs) != 1 or len(freqs) < 4:
@@ -263,9 +277,12 @@ def _impulse_spectra(delay_samples: jax.Array, amplitude: jax.Array, length: int
     taps[:, : 2 * h + 1] = _farrow_coefficients(h, degree)
     tap_spectra = np.fft.rfft(np.roll(taps, -2 * h, axis=-1), axis=-1)  # [P+1, F]
     comb_spectra = jnp.fft.rfft(combs, n=fft_size, axis=-1)  # [C, P+1, B, F]
-    real = jnp.asarray(tap_spectra.real, amplitude.dtype)
-    imag = jnp.asarray(tap_spectra.imag, amplitude.dtype)
-    return jnp.einsum("pf,cpbf->bcf", jax.lax.complex(real, imag), comb_spectra)
+    t_re = jnp.asarray(tap_spectra.real, amplitude.dtype)[None, :, None, :]
+    t_im = jnp.asarray(tap_spectra.imag, amplitude.dtype)[None, :, None, :]
+    c_re, c_im = comb_spectra.real, comb_spectra.imag  # elementwise, not a complex einsum (slow on XLA CPU)
+    real = jnp.sum(t_re * c_re - t_im * c_im, axis=1)
+    imag = jnp.sum(t_re * c_im + t_im * c_re, axis=1)
+    return jnp.swapaxes(jax.lax.complex(real, imag), 0, 1)  # [B, C, F]
 
 
 def tail_energy(room: Room, times: jax.Array, bands: tuple[float, ...], source_pattern: Directivity = OMNI,
@@ -312,7 +329,7 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
         amplitude = amplitude * jax.nn.sigmoid((radius - paths.distance) / (0.25 * _TAPER_WIDTH))[None]
     banded = len(paths.bands) > 1
     needed = (2 * length if banded else length) + 2 * KERNEL_HALF_WIDTH  # room for zero-phase band filters
-    fft_size = 1 << (needed - 1).bit_length()  # powers of two are several times faster in XLA's FFT
+    fft_size = _fast_size(needed)
     spectra = _impulse_spectra(delay, amplitude, length, fft_size)  # [B, C, F]
     if tail:
         times = jnp.arange(length, dtype=mics.dtype) / sample_rate
