@@ -81,10 +81,10 @@ def _ism_decay_time(size: np.ndarray) -> float:
     A ray along u loses ``c t sum_a |u_a| / L_a`` nepers of energy, so the decay is a mean of
     exponentials (slower than Eyring's single one); times scale as ``1 / (-ln(1 - a))``.
     """
-    rates = SPEED_OF_SOUND * (np.abs(fibonacci_sphere(2048)) / size[None, :]).sum(1)  # [U] per second
-    t = np.arange(0.0, 60.0 / rates.min(), 1e-4)
-    energy = np.exp(-rates[:, None] * t[None, :]).mean(0)
-    schroeder = 10 * np.log10(np.cumsum(energy[::-1])[::-1] / energy.sum())
+    rates = SPEED_OF_SOUND * (np.abs(fibonacci_sphere(1024)) / size[None, :]).sum(1)  # [U] per second
+    t = np.linspace(0.0, 10.0 / rates.min(), 2000)
+    remaining = (np.exp(-rates[:, None] * t[None, :]) / rates[:, None]).mean(0)  # Schroeder: ∫_t^∞ of the decay
+    schroeder = 10 * np.log10(remaining / remaining[0])
     fit = (schroeder <= -5.0) & (schroeder >= -35.0)
     slope = np.polyfit(t[fit], schroeder[fit], 1)[0]
     return float(-60.0 / slope)

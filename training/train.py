@@ -1,0 +1,316 @@
+"""Mask-network training after the flax examples: pure jitted `train_step`/`eval_step` and a
+`train_and_evaluate(config, workdir)` loop that logs, evaluates, checkpoints and resumes.
+
+Runs users can trust: one checkpoint file written atomically (state, step, config, data seed);
+a resumed run continues the same loss curve (the batch of step s depends only on the data seed
+and s); ``metrics.jsonl`` is rewritten on resume so no step is counted twice; Ctrl-C saves; a
+checkpoint from another configuration is refused with the fields that differ.
+
+Data parallel: the global batch is sharded over all devices (``jax.sharding``, axis ``data``),
+parameters and optimizer state are replicated; XLA inserts the gradient all-reduce. For
+several hosts, call ``jax.distributed.initialize()`` first (``armear train --distributed``):
+``jax.devices()`` then spans the hosts and the same program runs on each.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import serialization, struct
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from armear_jax.mask_net import MaskNet, init_mask_net, log_magnitude, save_mask_net
+from armear_jax.masks import ideal_ratio_mask
+from armear_jax.metrics import si_sdr
+from armear_jax.stft import SAMPLE_RATE, istft, stft
+from training import data as TD
+from training.configs import RESUMABLE_CHANGES, TrainConfig
+
+CHECKPOINT = "checkpoint.msgpack"
+METRICS = "metrics.jsonl"
+
+
+class TrainState(struct.PyTreeNode):
+    step: jax.Array
+    params: Any
+    batch_stats: Any
+    opt_state: Any
+
+
+def learning_rate_schedule(config: TrainConfig) -> optax.Schedule:
+    """Linear warm-up to the peak, cosine decay to 1 % of it at `num_steps`."""
+    return optax.warmup_cosine_decay_schedule(0.0, config.learning_rate, config.warmup_steps,
+                                              max(config.num_steps, config.warmup_steps + 1),
+                                              end_value=0.01 * config.learning_rate)
+
+
+def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+    return optax.chain(optax.clip_by_global_norm(config.clip_norm),
+                       optax.adamw(learning_rate_schedule(config), weight_decay=config.weight_decay))
+
+
+def create_train_state(config: TrainConfig) -> TrainState:
+    variables = init_mask_net(config.model, jax.random.PRNGKey(config.init_seed))
+    opt_state = make_optimizer(config).init(variables["params"])
+    return TrainState(jnp.zeros((), jnp.int32), variables["params"], variables["batch_stats"], opt_state)
+
+
+def _loss(masks: jax.Array, batch: TD.Batch, kind: str) -> jax.Array:
+    if kind == "mse":
+        return jnp.mean((masks - batch.irm) ** 2)
+    return jnp.mean((masks * batch.mag_mixture - batch.mag_speech) ** 2) / jnp.mean(batch.mag_speech**2 + 1e-8)
+
+
+def train_step(state: TrainState, batch: TD.Batch, config: TrainConfig) -> tuple[TrainState, dict]:
+    """One AdamW step on `batch`; returns the new state and ``{"loss", "mse", "grad_norm"}``."""
+    model = MaskNet(config.model)
+
+    def loss_fn(params):
+        masks, updates = model.apply({"params": params, "batch_stats": state.batch_stats}, batch.features,
+                                     train=True, mutable=["batch_stats"])
+        return _loss(masks, batch, config.loss), (masks, updates["batch_stats"])
+
+    (loss, (masks, batch_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    updates, opt_state = make_optimizer(config).update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    metrics = {"loss": loss, "mse": jnp.mean((masks - batch.irm) ** 2), "grad_norm": optax.global_norm(grads)}
+    return TrainState(state.step + 1, params, batch_stats, opt_state), metrics
+
+
+def eval_step(state: TrainState, batch: TD.Batch, config: TrainConfig) -> dict:
+    """Validation loss and mask MSE with running batch statistics."""
+    masks = MaskNet(config.model).apply({"params": state.params, "batch_stats": state.batch_stats},
+                                        batch.features, train=False)
+    return {"loss": _loss(masks, batch, config.loss), "mse": jnp.mean((masks - batch.irm) ** 2)}
+
+
+def _meta(config: TrainConfig) -> dict:
+    return {"config": config.to_dict(), "data_seed": config.data_seed}
+
+
+def save_checkpoint(workdir: Path, state: TrainState, config: TrainConfig) -> None:
+    """Write state, step and config to one file, atomically (a kill mid-write leaves the old one)."""
+    payload = {"state": serialization.to_state_dict(jax.device_get(state)), "meta": json.dumps(_meta(config))}
+    tmp = workdir / (CHECKPOINT + ".tmp")
+    tmp.write_bytes(serialization.msgpack_serialize(payload))
+    os.replace(tmp, workdir / CHECKPOINT)
+
+
+def load_checkpoint(workdir: Path, template: TrainState, config: TrainConfig) -> TrainState | None:
+    """The saved state, or None; refuses a checkpoint written by a different configuration."""
+    path = workdir / CHECKPOINT
+    if not path.exists():
+        return None
+    payload = serialization.msgpack_restore(path.read_bytes())
+    saved = json.loads(payload["meta"])["config"]
+    wanted = config.to_dict()
+    differ = sorted(k for k in wanted if k not in RESUMABLE_CHANGES and json.dumps(saved.get(k)) != json.dumps(wanted[k]))
+    if differ:
+        lines = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {wanted[k]!r}" for k in differ)
+        raise ValueError(f"{path} was written by another configuration ({lines}); use a new --workdir or the "
+                         "same configuration.")
+    return serialization.from_state_dict(template, payload["state"])
+
+
+def _read_metrics(workdir: Path, up_to_step: int) -> list[dict]:
+    path = workdir / METRICS
+    if not path.exists():
+        return []
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [r for r in rows if r["step"] <= up_to_step]
+
+
+def _write_metrics(workdir: Path, rows: list[dict]) -> None:
+    tmp = workdir / (METRICS + ".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    os.replace(tmp, workdir / METRICS)
+
+
+def plot_metrics(workdir: Path, rows: list[dict]) -> Path | None:
+    try:
+        import matplotlib
+    except ImportError:  # e.g. a bare GPU host; metrics.jsonl has everything
+        return None
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    train = [(r["step"], r["loss"]) for r in rows if "loss" in r]
+    val = [(r["step"], r["val_loss"]) for r in rows if "val_loss" in r]
+    if train:
+        ax.plot(*zip(*train), label="train loss", lw=0.8)
+    if val:
+        ax.plot(*zip(*val), "o-", label="validation loss")
+    ax.set(xlabel="step", ylabel="loss", yscale="log", title=workdir.name)
+    ax.legend()
+    fig.tight_layout()
+    path = workdir / "metrics.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def data_parallel(config: TrainConfig):
+    """(mesh, replicated sharding, batch sharding) over all devices; the batch must divide evenly."""
+    devices = np.array(jax.devices())
+    if config.batch_size % len(devices):
+        raise ValueError(f"batch_size {config.batch_size} must be a multiple of the {len(devices)} devices.")
+    mesh = Mesh(devices, ("data",))
+    return mesh, NamedSharding(mesh, P()), NamedSharding(mesh, P("data"))
+
+
+def _progress(step: int, total: int, loss: float, rate: float) -> None:
+    eta = (total - step) / rate if rate > 0 else math.inf
+    eta_text = f"{int(eta // 60)}m{int(eta % 60):02d}s" if math.isfinite(eta) else "?"
+    bar = "#" * int(30 * step / total)
+    print(f"\r[{bar:<30}] {step}/{total} loss {loss:.4f} {rate:.2f} steps/s ETA {eta_text}  ", end="",
+          file=sys.stderr, flush=True)
+
+
+def validation_quality(state: TrainState, config: TrainConfig, banks: TD.Banks, count: int) -> dict:
+    """Mask MSE and SI-SDR (dB) of ``istft(M Y)`` against the reverberant speech image, for the
+    network's masks and for the oracle IRM, on `count` fixed validation mixtures."""
+    segment = int(config.segment_seconds * SAMPLE_RATE)
+    keys = jax.random.split(jax.random.PRNGKey(config.data_seed + 1_000_003), count)
+    model = MaskNet(config.model)
+
+    @jax.jit
+    def one(key):
+        x, b = TD.mixture(banks, key, segment, config.snr_db, config.gain_db, config.reverb_probability)
+        spec_x, spec_b = stft(x[None]), stft(b[None])
+        spec_y = spec_x + spec_b
+        irm = ideal_ratio_mask(spec_x, spec_b)
+        masks = jnp.swapaxes(model.apply({"params": state.params, "batch_stats": state.batch_stats},
+                                         jnp.swapaxes(log_magnitude(spec_y), 1, 2), train=False), 1, 2)
+        out = lambda m: istft(m.astype(spec_y.dtype) * spec_y, segment)[0]  # noqa: E731
+        return (jnp.mean((masks - irm) ** 2), si_sdr(out(masks), x), si_sdr(out(irm), x), si_sdr(x + b, x))
+
+    mse, dnn, oracle, mixture = (np.asarray(v) for v in jax.lax.map(one, keys))
+    return {"val_mask_mse": float(mse.mean()), "val_si_sdr_dnn_db": float(dnn.mean()),
+            "val_si_sdr_oracle_irm_db": float(oracle.mean()), "val_si_sdr_mixture_db": float(mixture.mean())}
+
+
+def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_limit_s: float | None = None,
+                       stop_after: int | None = None) -> TrainState:
+    """Train `config` in `workdir`, resuming from its checkpoint; writes ``mask_net.msgpack`` at the end.
+
+    `time_limit_s` or `stop_after` (steps in this invocation) end the run early but cleanly: the
+    checkpoint is saved and the weights written, and a later call with the same config resumes.
+    """
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    mesh, replicated, sharded = data_parallel(config)
+    segment = int(config.segment_seconds * SAMPLE_RATE)
+    state = create_train_state(config)
+    restored = load_checkpoint(workdir, state, config)
+    if restored is not None:
+        state = restored
+    start = int(state.step)
+    rows = _read_metrics(workdir, start)
+    _write_metrics(workdir, rows)
+    if not quiet:
+        print(f"{'resuming at step ' + str(start) if start else 'starting'}: {config.name}, "
+              f"{jax.device_count()} device(s) ({jax.devices()[0].device_kind}), batch {config.batch_size}",
+              file=sys.stderr)
+    banks = jax.device_put(TD.build_banks(config.speech_dir, config.noise_dir, config.rir_dir, "train",
+                                          config.num_rooms, config.rt60, config.data_seed, segment), replicated)
+    val_banks = jax.device_put(TD.build_banks(config.speech_dir, config.noise_dir, config.rir_dir, "test",
+                                              max(config.num_rooms // 8, 4), config.rt60, config.data_seed, segment),
+                               replicated)
+    batch_args = dict(batch_size=config.batch_size, segment=segment, snr_db=config.snr_db, gain_db=config.gain_db,
+                      reverb_probability=config.reverb_probability)
+    make = jax.jit(lambda b, k: TD.make_batch(b, k, **batch_args), out_shardings=sharded)
+    val_keys = [jax.random.fold_in(jax.random.PRNGKey(config.data_seed + 7_919), i)  # a stream apart from training
+                for i in range(max(1, config.val_size // config.batch_size))]
+    val_batches = [make(val_banks, k) for k in val_keys]
+    state = jax.device_put(state, replicated)
+    step_fn = jax.jit(lambda s, b: train_step(s, b, config), in_shardings=(replicated, sharded),
+                      out_shardings=(replicated, replicated), donate_argnums=0)
+    eval_fn = jax.jit(lambda s, b: eval_step(s, b, config), in_shardings=(replicated, sharded))
+    data_key = jax.random.PRNGKey(config.data_seed)
+    tic, done_since = time.perf_counter(), 0
+    step = start
+    try:
+        with mesh:
+            while step < config.num_steps:
+                if (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
+                        stop_after is not None and step - start >= stop_after):
+                    save_checkpoint(workdir, state, config)
+                    _write_metrics(workdir, rows)
+                    break
+                batch = make(banks, jax.random.fold_in(data_key, step))
+                state, metrics = step_fn(state, batch)
+                step += 1
+                done_since += 1
+                if step % config.log_every == 0 or step == config.num_steps:
+                    loss = float(metrics["loss"])
+                    rate = done_since / (time.perf_counter() - tic)
+                    row = {"step": step, "loss": loss, "mse": float(metrics["mse"]),
+                           "grad_norm": float(metrics["grad_norm"]),
+                           "lr": float(learning_rate_schedule(config)(step - 1)), "steps_per_s": rate}
+                    if step % config.eval_every == 0 or step == config.num_steps:
+                        evals = [eval_fn(state, b) for b in val_batches]
+                        row["val_loss"] = float(np.mean([float(e["loss"]) for e in evals]))
+                        row["val_mse"] = float(np.mean([float(e["mse"]) for e in evals]))
+                    rows.append(row)
+                    if not quiet:
+                        _progress(step, config.num_steps, loss, rate)
+                if step % config.checkpoint_every == 0 or step == config.num_steps:
+                    save_checkpoint(workdir, state, config)
+                    _write_metrics(workdir, rows)
+    except KeyboardInterrupt:
+        save_checkpoint(workdir, state, config)
+        _write_metrics(workdir, rows)
+        print(f"\ninterrupted: saved step {int(state.step)} to {workdir / CHECKPOINT}; run again to resume.",
+              file=sys.stderr)
+        raise
+    if not quiet:
+        print(file=sys.stderr)
+    elapsed = time.perf_counter() - tic
+    quality = validation_quality(state, config, val_banks, config.val_size)
+    card = {"config": config.name, "steps": int(state.step), "train_seconds_this_run": elapsed,
+            "devices": f"{jax.device_count()} x {jax.devices()[0].device_kind}",
+            "data": "embedded speech (train split) x six industrial noises (seeds 0-7) x simulated RIRs"
+            if config.speech_dir is None and config.noise_dir is None and config.rir_dir is None
+            else {"speech": config.speech_dir, "noise": config.noise_dir, "rirs": config.rir_dir},
+            "final_train_loss": rows[-1]["loss"] if rows else None, **quality}
+    save_mask_net(workdir / "mask_net.msgpack", config.model, {"params": state.params, "batch_stats": state.batch_stats},
+                  card)
+    (workdir / "model_card.json").write_text(json.dumps(card, indent=2))
+    plot_metrics(workdir, rows)
+    if not quiet:
+        print(json.dumps(card, indent=2), file=sys.stderr)
+    return state
+
+
+def config_from_args(name: str, overrides: list[str]) -> TrainConfig:
+    """`get_config(name)` with ``key=value`` overrides parsed as JSON where possible."""
+    from training.configs import get_config
+
+    parsed = {}
+    for item in overrides:
+        key, _, value = item.partition("=")
+        try:
+            parsed[key] = json.loads(value)
+        except json.JSONDecodeError:
+            parsed[key] = value
+        if isinstance(parsed[key], list):
+            parsed[key] = tuple(parsed[key])
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(parsed) - fields)
+    if unknown:
+        raise ValueError(f"unknown config fields {unknown}; known: {sorted(fields)}.")
+    return get_config(name, **parsed)
