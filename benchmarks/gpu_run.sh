@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# What ran on the GPU machine (device tool; Python 3.12, jax with CUDA, no registry access).
+# Wheels for what that machine lacks travel in .whl/ (equinox, jaxtyping, wadler_lindig, pyroomacoustics,
+# soundfile, cffi, pycparser). Outputs go to $OUT.
+set -u
+mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
+export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+python -c "import jax, flax, optax; print('jax', jax.__version__, 'flax', flax.__version__, 'optax', optax.__version__, jax.devices())"
+python - <<'PY'
+import jax, numpy as np
+from armear_jax.mask_net import MaskNetConfig, init_mask_net, lstm_layers
+for bidir in (True, False):
+    c = MaskNetConfig(hidden=256, bidirectional=bidir)
+    w = init_mask_net(c, jax.random.PRNGKey(0))["params"]["lstm"]
+    x = jax.random.normal(jax.random.PRNGKey(1), (4, 50, 257))
+    a = lstm_layers(w, x, MaskNetConfig(hidden=256, bidirectional=bidir, backend="cudnn"))
+    b = lstm_layers(w, x, MaskNetConfig(hidden=256, bidirectional=bidir, backend="scan"))
+    print("cudnn vs scan, bidirectional", bidir, "max |diff|", float(np.abs(a - b).max()))
+PY
+timeout 150 python -m benchmarks.bench_room --batch 256 --json "$OUT/results_room_gpu.json" 2>&1 | grep -v warp | tail -20
+timeout 220 python -m benchmarks.bench_masker --json "$OUT/results_masker_gpu.json" 2>&1 | tail -8
+python -m training.main --config small --workdir "$OUT/small" --time-limit "${TRAIN_SECONDS:-180}" \
+  --set num_steps="${TRAIN_STEPS:-3000}" 2>&1 | tr '\r' '\n' | grep -v '^\[#' | tail -22
+rm -f "$OUT/small/checkpoint.msgpack"
