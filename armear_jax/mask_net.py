@@ -93,7 +93,7 @@ def lstm_layers(weights: jax.Array, x: jax.Array, config: MaskNetConfig) -> jax.
         w_in = jnp.concatenate([w_ih[i] for i in ids], axis=0)  # [dirs·4H, D]
         bias = jnp.concatenate([b_ih[i] + b_hh[i] for i in ids], axis=0)
         projected = jnp.einsum("btd,gd->tbg", x.astype(dtype), w_in.astype(dtype),
-                               preferred_element_type=jnp.float32) + bias  # [T, B, dirs·4H], all frames at once
+                               preferred_element_type=jnp.float32) + bias[None, None, :]  # [T, B, dirs·4H], all frames
         projected = projected.reshape(t, b, dirs, 4 * h)
         if dirs == 2:  # the backward direction reads time reversed
             projected = jnp.stack([projected[:, :, 0], projected[::-1, :, 1]], axis=2)
@@ -128,7 +128,7 @@ class MaskNet(nn.Module):
         _checks.check_axis(features, 2, c.bins, "features", "[B, T, F]", "the config's bins")
         x = nn.BatchNorm(use_running_average=not train, momentum=0.99, epsilon=1e-5, name="norm")(features)
         weights = self.param("lstm", lambda key: rnn.init_lstm_weight(key, c.bins, c.hidden, c.layers,
-                                                                      c.bidirectional))
+                                                                      c.bidirectional).astype(jnp.float32))
         y = lstm_layers(weights, x, c)
         return jax.nn.sigmoid(nn.Dense(c.bins, name="out")(y))
 
@@ -205,17 +205,17 @@ def stream_update(config: MaskNetConfig, variables, state: StreamState, frame: j
     """One frame: `frame` log|Y| ``[B, F]`` -> (new state, mask ``[B, F]``); equals the full causal pass."""
     params, stats = variables["params"], variables["batch_stats"]["norm"]
     norm = params["norm"]
-    x = (frame - stats["mean"]) / jnp.sqrt(stats["var"] + 1e-5) * norm["scale"] + norm["bias"]
+    x = (frame - stats["mean"][None]) / jnp.sqrt(stats["var"][None] + 1e-5) * norm["scale"][None] + norm["bias"][None]
     w_ih, w_hh, b_ih, b_hh = rnn.unpack_lstm_weights(params["lstm"], config.bins, config.hidden, config.layers,
                                                      False)
     hidden, cell = [], []
     for layer in range(config.layers):
-        gates = x @ w_ih[layer].T + state.hidden[layer] @ w_hh[layer].T + b_ih[layer] + b_hh[layer]
+        gates = x @ w_ih[layer].T + state.hidden[layer] @ w_hh[layer].T + (b_ih[layer] + b_hh[layer])[None]
         i, f, g, o = jnp.split(gates, 4, axis=-1)
         c = jax.nn.sigmoid(f) * state.cell[layer] + jax.nn.sigmoid(i) * jnp.tanh(g)
         x = jax.nn.sigmoid(o) * jnp.tanh(c)
         hidden.append(x)
         cell.append(c)
     out = params["out"]
-    mask = jax.nn.sigmoid(x @ out["kernel"] + out["bias"])
+    mask = jax.nn.sigmoid(x @ out["kernel"] + out["bias"][None])
     return StreamState(jnp.stack(hidden), jnp.stack(cell)), mask

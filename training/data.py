@@ -154,12 +154,12 @@ def mixture(banks: Banks, key: jax.Array, segment: int, snr_db, gain_db, reverb_
     noise = _crop(banks.noise, banks.noise_lengths, jax.random.randint(k[2], (), 0, banks.noise.shape[0]),
                   k[3], segment)
     pair = banks.rirs[jax.random.randint(k[4], (), 0, banks.rirs.shape[0])]  # [2, Lr]
-    reverb = jax.random.uniform(k[5]) < reverb_probability
+    reverb = jax.random.uniform(k[5], dtype=jnp.float32) < reverb_probability
     x = jnp.where(reverb, R.convolve(speech, pair[:1])[0], speech)
     b = jnp.where(reverb, R.convolve(noise, pair[1:])[0], noise)
-    snr = jax.random.uniform(k[6], minval=snr_db[0], maxval=snr_db[1])
+    snr = jax.random.uniform(k[6], dtype=jnp.float32, minval=snr_db[0], maxval=snr_db[1])
     b = b * jnp.sqrt(safe_divide(jnp.sum(x**2), jnp.sum(b**2) * 10 ** (snr / 10)))
-    level = 0.05 * 10 ** (jax.random.uniform(k[7], minval=gain_db[0], maxval=gain_db[1]) / 20)
+    level = 0.05 * 10 ** (jax.random.uniform(k[7], dtype=jnp.float32, minval=gain_db[0], maxval=gain_db[1]) / 20)
     scale = safe_divide(level, jnp.sqrt(jnp.mean((x + b) ** 2)))
     return x * scale, b * scale
 

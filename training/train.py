@@ -85,7 +85,7 @@ def train_step(state: TrainState, batch: TD.Batch, config: TrainConfig) -> tuple
     (loss, (masks, batch_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     updates, opt_state = make_optimizer(config).update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    metrics = {"loss": loss, "mse": jnp.mean((masks - batch.irm) ** 2), "grad_norm": optax.global_norm(grads)}
+    metrics = {"loss": loss, "mse": jnp.mean((masks - batch.irm) ** 2), "grad_norm": jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree_util.tree_leaves(grads)))}
     return TrainState(state.step + 1, params, batch_stats, opt_state), metrics
 
 
@@ -212,7 +212,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
     """
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    mesh, replicated, sharded = data_parallel(config)
+    _, replicated, sharded = data_parallel(config)
     segment = int(config.segment_seconds * SAMPLE_RATE)
     state = create_train_state(config)
     restored = load_checkpoint(workdir, state, config)
@@ -244,33 +244,33 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
     tic, done_since = time.perf_counter(), 0
     step = start
     try:
-        with mesh:
-            while step < config.num_steps:
-                if (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
-                        stop_after is not None and step - start >= stop_after):
-                    save_checkpoint(workdir, state, config)
-                    _write_metrics(workdir, rows)
-                    break
-                batch = make(banks, jax.random.fold_in(data_key, step))
-                state, metrics = step_fn(state, batch)
-                step += 1
-                done_since += 1
-                if step % config.log_every == 0 or step == config.num_steps:
-                    loss = float(metrics["loss"])
-                    rate = done_since / (time.perf_counter() - tic)
-                    row = {"step": step, "loss": loss, "mse": float(metrics["mse"]),
-                           "grad_norm": float(metrics["grad_norm"]),
-                           "lr": float(learning_rate_schedule(config)(step - 1)), "steps_per_s": rate}
-                    if step % config.eval_every == 0 or step == config.num_steps:
-                        evals = [eval_fn(state, b) for b in val_batches]
-                        row["val_loss"] = float(np.mean([float(e["loss"]) for e in evals]))
-                        row["val_mse"] = float(np.mean([float(e["mse"]) for e in evals]))
-                    rows.append(row)
-                    if not quiet:
-                        _progress(step, config.num_steps, loss, rate)
-                if step % config.checkpoint_every == 0 or step == config.num_steps:
-                    save_checkpoint(workdir, state, config)
-                    _write_metrics(workdir, rows)
+        while step < config.num_steps:
+            if (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
+                    stop_after is not None and step - start >= stop_after):
+                save_checkpoint(workdir, state, config)
+                _write_metrics(workdir, rows)
+                break
+            batch = make(banks, jax.random.fold_in(data_key, step))
+            state, metrics = step_fn(state, batch)
+            step += 1
+            done_since += 1
+            if step % config.log_every == 0 or step == config.num_steps:
+                loss = float(metrics["loss"])
+                rate = done_since / (time.perf_counter() - tic)
+                row = {"step": step, "loss": loss, "mse": float(metrics["mse"]),
+                       "grad_norm": float(metrics["grad_norm"]),
+                       "lr": float(learning_rate_schedule(config)(step - 1)), "steps_per_s": rate}
+                if step % config.eval_every == 0 or step == config.num_steps:
+                    evals = [eval_fn(state, b) for b in val_batches]
+                    row["val_loss"] = float(np.mean([float(e["loss"]) for e in evals]))
+                    row["val_mse"] = float(np.mean([float(e["mse"]) for e in evals]))
+                rows.append(row)
+                _write_metrics(workdir, rows)
+                if not quiet:
+                    _progress(step, config.num_steps, loss, rate)
+            if step % config.checkpoint_every == 0 or step == config.num_steps:
+                save_checkpoint(workdir, state, config)
+                _write_metrics(workdir, rows)
     except KeyboardInterrupt:
         save_checkpoint(workdir, state, config)
         _write_metrics(workdir, rows)
