@@ -62,6 +62,20 @@ from armear_jax.masks import (
     ideal_ratio_mask as ideal_ratio_mask,
     pool_masks as pool_masks,
 )
+from armear_jax.mask_net import (
+    MASK_NET_CONFIGS as MASK_NET_CONFIGS,
+    MaskNet as MaskNet,
+    MaskNetConfig as MaskNetConfig,
+    StreamState as StreamState,
+    init_mask_net as init_mask_net,
+    load_mask_net as load_mask_net,
+    log_magnitude as log_magnitude,
+    lstm_layers as lstm_layers,
+    predict_masks as predict_masks,
+    save_mask_net as save_mask_net,
+    stream_init as stream_init,
+    stream_update as stream_update,
+)
 from armear_jax.metrics import (
     normalise_text as normalise_text,
     si_sdr as si_sdr,
@@ -76,6 +90,7 @@ from armear_jax.numerics import (
     phase_normalise as phase_normalise,
     safe_abs as safe_abs,
     safe_divide as safe_divide,
+    segment_distance as segment_distance,
     safe_norm as safe_norm,
     safe_sqrt as safe_sqrt,
     solve_hermitian_pd as solve_hermitian_pd,

@@ -3,8 +3,22 @@ import inspect
 
 import armear_jax
 
-MODULES = ["beamforming", "covariance", "grids", "localisation", "masks", "metrics", "numerics", "steering",
-           "stft", "synthetic"]
+MODULES = ["beamforming", "covariance", "grids", "localisation", "mask_net", "masks", "metrics", "numerics",
+           "steering", "stft", "synthetic"]
+
+
+def test_room_public_names_are_exported_and_documented():
+    from armear_jax import room
+
+    for name in ["shoebox", "propagation", "directivity", "fields", "industrial", "scenes"]:
+        module = importlib.import_module(f"armear_jax.room.{name}")
+        assert module.__doc__, name
+        for public in module.__all__:
+            obj = getattr(module, public)
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                assert obj.__doc__, f"room.{name}.{public} has no docstring"
+            if inspect.isfunction(obj):
+                assert getattr(room, public) is obj, f"room.{name}.{public} not re-exported from armear_jax.room"
 
 
 def test_arm_public_names_are_exported_and_documented():

@@ -23,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-doa", type=float, default=None, help="noise azimuth in degrees (default: random)")
     parser.add_argument("--seconds", type=float, default=3.0, help="duration (default 3 s)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/demo"), help="output folder")
+    parser.add_argument("--masks", choices=("oracle", "dnn"), default="oracle",
+                        help="oracle IRMs (eq. 1) or the BLSTM mask network (default oracle)")
+    parser.add_argument("--weights", type=Path, default=None,
+                        help="mask network weights (default: the shipped small model); e.g. WORKDIR/mask_net.msgpack")
 
 
 class _Stages:
@@ -70,9 +74,13 @@ def run(args: argparse.Namespace) -> int:
     noise = gain * noise + sensor
     mixture = speech + noise
 
-    stages.start("STFT and oracle ideal ratio masks (eq. 1)")
+    stages.start(f"STFT and {'oracle ideal ratio masks (eq. 1)' if args.masks == 'oracle' else 'DNN masks (BLSTM)'}")
     spec_y, spec_x, spec_b = aj.stft(mixture), aj.stft(speech), aj.stft(noise)
-    masks = aj.ideal_ratio_mask(spec_x, spec_b)
+    if args.masks == "oracle":
+        masks = aj.ideal_ratio_mask(spec_x, spec_b)
+    else:
+        config, variables = aj.load_mask_net(args.weights)
+        masks = jax.jit(aj.predict_masks, static_argnums=0)(config, variables, spec_y)
 
     stages.start("SSL: whitened SRP-PHAT on sub-arrays A+B (online SCMs, alpha 0.1)")
     grid = aj.icosphere(4)
@@ -102,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     }
     stages.stop()
     summary = {
-        "seed": args.seed, "snr_db": args.snr, "talker_doa_deg": true_doa, "noise_doa_deg": noise_doa,
+        "seed": args.seed, "snr_db": args.snr, "masks": args.masks, "talker_doa_deg": true_doa, "noise_doa_deg": noise_doa,
         "doa_whitened_deg": doa, "doa_plain_deg": doa_plain, "doa_error_deg": errors,
         "si_sdr_mic16_db": si_in, "si_sdr_mvdr_db": si_out, "si_sdr_improvement_db": si_out - si_in,
         "best_reference_mic_by_estimated_snr": best_ref + 1, "stage_seconds": stages.times,

@@ -25,7 +25,9 @@ from armear_jax.room.shoebox import OCTAVE_BANDS as OCTAVE_BANDS
 from armear_jax.room.shoebox import Room as Room
 from armear_jax.room.shoebox import absorption_from_rt60 as absorption_from_rt60
 from armear_jax.room.shoebox import image_indices as image_indices
+from armear_jax.room.shoebox import complete_radius as complete_radius
 from armear_jax.room.shoebox import image_positions as image_positions
+from armear_jax.room.shoebox import image_reflection_gains as image_reflection_gains
 from armear_jax.room.shoebox import rt60_of as rt60_of
 from armear_jax.room.shoebox import shoebox as shoebox
 from armear_jax.room.industrial import NOISE_TYPES as NOISE_TYPES

@@ -23,11 +23,10 @@ __all__ = [
     "absorption_from_rt60",
     "rt60_of",
     "OCTAVE_BANDS",
-    "fibonacci_sphere",
     "image_indices",
     "image_positions",
     "image_reflection_gains",
-    "check_inside",
+    "complete_radius",
 ]
 
 OCTAVE_BANDS = (125.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0)
