@@ -286,14 +286,36 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
             "data": "embedded speech (train split) x six industrial noises (seeds 0-7) x simulated RIRs"
             if config.speech_dir is None and config.noise_dir is None and config.rir_dir is None
             else {"speech": config.speech_dir, "noise": config.noise_dir, "rirs": config.rir_dir},
-            "final_train_loss": rows[-1]["loss"] if rows else None, **quality}
+            "final_train_loss": rows[-1]["loss"] if rows else None, **quality,
+            "train_config": {k: v for k, v in config.to_dict().items() if k != "model"}}
     save_mask_net(workdir / "mask_net.msgpack", config.model, {"params": state.params, "batch_stats": state.batch_stats},
                   card)
     (workdir / "model_card.json").write_text(json.dumps(card, indent=2))
+    (workdir / "model_card.md").write_text(card_markdown(card, config))
     plot_metrics(workdir, rows)
     if not quiet:
         print(json.dumps(card, indent=2), file=sys.stderr)
     return state
+
+
+def card_markdown(card: dict, config: TrainConfig) -> str:
+    """The model card as Markdown: what was trained on what, for how long, and how well."""
+    m = config.model
+    kind = f"{m.layers} x {'B' if m.bidirectional else ''}LSTM {m.hidden}"
+    gain = card["val_si_sdr_dnn_db"] - card["val_si_sdr_mixture_db"]
+    return "\n".join([
+        f"# Mask network `{config.name}` ({kind}, {m.bins} bins)", "",
+        f"- Data: {card['data']}; SNR {config.snr_db[0]:g} to {config.snr_db[1]:g} dB, level jitter "
+        f"{config.gain_db[0]:g} to {config.gain_db[1]:g} dB, {config.reverb_probability:.0%} reverberant "
+        f"(RT60 {config.rt60[0]:g}-{config.rt60[1]:g} s); target: IRM of eq. 1 with the reverberant speech image.",
+        f"- Training: {card['steps']} steps of {config.batch_size} x {config.segment_seconds:g} s, AdamW peak "
+        f"{config.learning_rate:g}, {config.loss} loss, on {card['devices']}; {card['train_seconds_this_run']:.0f} s "
+        "in the last run.",
+        f"- Validation ({config.val_size} fixed mixtures of the test split: unseen texts, unseen noise seeds, "
+        f"other rooms): mask MSE {card['val_mask_mse']:.4f}; SI-SDR of the mixture {card['val_si_sdr_mixture_db']:.2f} dB, "
+        f"of DNN-masked speech {card['val_si_sdr_dnn_db']:.2f} dB ({gain:+.2f} dB), of oracle-IRM-masked speech "
+        f"{card['val_si_sdr_oracle_irm_db']:.2f} dB.",
+        f"- Final training loss {card['final_train_loss']:.4f}.", ""])
 
 
 def config_from_args(name: str, overrides: list[str]) -> TrainConfig:
