@@ -18,7 +18,9 @@ import dataclasses
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -203,6 +205,28 @@ def validation_quality(state: TrainState, config: TrainConfig, banks: TD.Banks, 
             "val_si_sdr_oracle_irm_db": float(oracle.mean()), "val_si_sdr_mixture_db": float(mixture.mean())}
 
 
+class _DeferredInterrupt:
+    """Turn the first SIGINT into a request the loop honours between steps (the step in flight owns
+    the donated state, so stopping mid-step would lose it); a second SIGINT interrupts at once."""
+
+    def __enter__(self):
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
 def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_limit_s: float | None = None,
                        stop_after: int | None = None) -> TrainState:
     """Train `config` in `workdir`, resuming from its checkpoint; writes ``mask_net.msgpack`` at the end.
@@ -243,9 +267,9 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
     data_key = jax.random.PRNGKey(config.data_seed)
     tic, done_since = time.perf_counter(), 0
     step = start
-    try:
+    with _DeferredInterrupt() as interrupt:  # Ctrl-C ends the current step, then saves (a second one forces)
         while step < config.num_steps:
-            if (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
+            if interrupt.requested or (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
                     stop_after is not None and step - start >= stop_after):
                 save_checkpoint(workdir, state, config)
                 _write_metrics(workdir, rows)
@@ -271,12 +295,10 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
             if step % config.checkpoint_every == 0 or step == config.num_steps:
                 save_checkpoint(workdir, state, config)
                 _write_metrics(workdir, rows)
-    except KeyboardInterrupt:
-        save_checkpoint(workdir, state, config)
-        _write_metrics(workdir, rows)
+    if interrupt.requested:
         print(f"\ninterrupted: saved step {int(state.step)} to {workdir / CHECKPOINT}; run again to resume.",
               file=sys.stderr)
-        raise
+        raise KeyboardInterrupt
     if not quiet:
         print(file=sys.stderr)
     elapsed = time.perf_counter() - tic
