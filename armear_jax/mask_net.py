@@ -25,7 +25,6 @@ from typing import NamedTuple
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import serialization
 from jax.experimental import rnn
 
@@ -36,7 +35,7 @@ __all__ = [
     "init_mask_net", "save_mask_net", "load_mask_net", "StreamState", "stream_init", "stream_update",
 ]
 
-LOG_FLOOR = 1e-5  # log|Y| floor, relative to nothing: STFT magnitudes are unscaled (sum of window ~ 256)
+LOG_FLOOR = 1e-5  # added to |Y| before the log (STFT magnitudes are unscaled: a unit sine gives about 160)
 
 
 @dataclasses.dataclass(frozen=True)

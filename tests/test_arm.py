@@ -267,7 +267,7 @@ def test_layout_loader_validates(tmp_path):
 
 def test_scene_builder_adds_room_talker_and_noise_without_moving_the_arm():
     environment = A.Environment(talker=(1.2, 0.4, 0.55))
-    model = A.build_arm(world_extras=A.scene_xml(environment, noise_position=(-1.0, 1.5, 0.2)))
+    model = A.build_scene(environment, noise_position=(-1.0, 1.5, 0.2))
     names = {model.mj_model.body(i).name for i in range(model.mj_model.nbody)}
     assert {"talker", "noise_source"} <= names
     for geom in ["floor", "table", "face_poster", "talker_speaker", "noise_speaker", "wall_+x"]:

@@ -7,6 +7,19 @@ MODULES = ["beamforming", "covariance", "grids", "localisation", "mask_net", "ma
            "steering", "stft", "synthetic"]
 
 
+def test_vision_public_names_are_exported_and_documented():
+    from armear_jax import vision
+
+    for name in ["models", "detect"]:
+        module = importlib.import_module(f"armear_jax.vision.{name}")
+        assert module.__doc__, name
+        for public in module.__all__:
+            obj = getattr(module, public)
+            assert getattr(vision, public) is obj, f"vision.{name}.{public} not re-exported"
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                assert obj.__doc__, f"vision.{name}.{public} has no docstring"
+
+
 def test_room_public_names_are_exported_and_documented():
     from armear_jax import room
 

@@ -45,6 +45,8 @@ METRICS = "metrics.jsonl"
 
 
 class TrainState(struct.PyTreeNode):
+    """Everything a step changes: the step count, parameters, batch-norm statistics, optimizer state."""
+
     step: jax.Array
     params: Any
     batch_stats: Any

@@ -33,4 +33,6 @@ from armear_jax.arm.safety import check_trajectory as check_trajectory
 from armear_jax.arm.safety import clearances as clearances
 from armear_jax.arm.safety import plan_trajectory as plan_trajectory
 from armear_jax.numerics import segment_distance as segment_distance
+from armear_jax.arm.scene import build_scene as build_scene
+from armear_jax.arm.scene import scene_assets as scene_assets
 from armear_jax.arm.scene import scene_xml as scene_xml

@@ -115,26 +115,32 @@ def _body(joint: Joint, link: Link, inner: str, extras: dict[str, list[str]]) ->
             f'{_capsule(link)}{"".join(extras.get(link.name, []))}{inner}</body>')
 
 
-def _tool_frames(extras: dict[str, list[str]]) -> str:
-    fx, fy, cx, cy, width, height = COLOR_INTRINSICS_640
+def _camera(name: str, intrinsics) -> str:
+    """A MuJoCo camera with the pinhole `intrinsics` (fx, fy, cx, cy, W, H) of an optical frame."""
+    fx, fy, cx, cy, width, height = intrinsics
     pitch = 6e-6  # nominal pixel pitch in m; MuJoCo needs a sensor size, only focal/pitch ratios matter
     # principal point as an offset from the image centre in MuJoCo's camera frame (x right, y up);
     # the image-row coordinate cy grows downward, hence H/2 - cy.
-    camera = (f'<camera name="wrist_color" quat="0 1 0 0" resolution="{width} {height}" '
-              f'sensorsize="{width * pitch:.9g} {height * pitch:.9g}" focalpixel="{fx} {fy}" '
-              f'principalpixel="{cx - width / 2:.9g} {height / 2 - cy:.9g}"/>')
+    return (f'<camera name="{name}" quat="0 1 0 0" resolution="{width} {height}" '
+            f'sensorsize="{width * pitch:.9g} {height * pitch:.9g}" focalpixel="{fx} {fy}" '
+            f'principalpixel="{cx - width / 2:.9g} {height / 2 - cy:.9g}"/>')
+
+
+def _tool_frames(extras: dict[str, list[str]]) -> str:
+    camera = _camera("wrist_color", COLOR_INTRINSICS_640)
     color = (f'<body name="camera_color_frame" pos="{_vec(COLOR_IN_EE)}" quat="0 0 0 1">'
              f'<site name="camera_color_frame" size="0.005"/>{camera}{"".join(extras.get("camera_color_frame", []))}'
              f'</body>')
     depth = (f'<body name="camera_depth_frame" pos="{_vec(DEPTH_IN_EE)}" quat="0 0 0 1">'
-             f'<site name="camera_depth_frame" size="0.005"/>{"".join(extras.get("camera_depth_frame", []))}</body>')
+             f'<site name="camera_depth_frame" size="0.005"/>{_camera("wrist_depth", DEPTH_INTRINSICS_480)}'
+             f'{"".join(extras.get("camera_depth_frame", []))}</body>')
     return (f'<body name="end_effector_link" pos="{_vec(END_EFFECTOR)}" quat="0 1 0 0">'
             f'<site name="end_effector_link" size="0.005"/>{"".join(extras.get("end_effector_link", []))}'
             f'{color}{depth}</body>')
 
 
 def gen3_mjcf(body_extras: dict[str, list[str]] | None = None, world_extras: list[str] | None = None,
-              name: str = "armear_gen3") -> str:
+              name: str = "armear_gen3", asset_extras: list[str] | None = None) -> str:
     """MJCF text of the arm.
 
     Args:
@@ -142,6 +148,7 @@ def gen3_mjcf(body_extras: dict[str, list[str]] | None = None, world_extras: lis
         or a camera frame), e.g. microphone sites.
       world_extras: XML fragments for the worldbody (floor, table, walls, loudspeakers).
       name: model name.
+      asset_extras: XML fragments for the ``<asset>`` section (textures, materials).
 
     Returns:
       A complete MJCF document with the named poses Home, Retract and Vertical as keyframes.
@@ -168,6 +175,7 @@ def gen3_mjcf(body_extras: dict[str, list[str]] | None = None, world_extras: lis
     <default class="collision"><geom contype="1" conaffinity="1" group="3" rgba="0.55 0.57 0.6 1"/></default>
   </default>
   <visual><global offwidth="1280" offheight="960"/></visual>
+  <asset>{"".join(asset_extras or [])}</asset>
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
     {world}

@@ -151,10 +151,13 @@ def _mic_site_xml(layout: MicLayout) -> dict[str, list[str]]:
     return extras
 
 
-def build_arm(layout: MicLayout | None = None, world_extras: list[str] | None = None, dtype=jnp.float32) -> ArmModel:
-    """Compile the Gen3 model with a mic layout (default: `default_layout`) and optional scene XML."""
+def build_arm(layout: MicLayout | None = None, world_extras: list[str] | None = None, dtype=jnp.float32,
+              asset_extras: list[str] | None = None, assets: dict[str, bytes] | None = None) -> ArmModel:
+    """Compile the Gen3 model with a mic layout (default: `default_layout`) and optional scene XML
+    (`world_extras` in the worldbody, `asset_extras` in ``<asset>``, `assets` the files they name)."""
     layout = default_layout() if layout is None else layout
-    mj_model = mujoco.MjModel.from_xml_string(gen3_mjcf(_mic_site_xml(layout), world_extras))
+    mj_model = mujoco.MjModel.from_xml_string(gen3_mjcf(_mic_site_xml(layout), world_extras,
+                                                        asset_extras=asset_extras), assets or {})
     mjx_model = mjx.put_model(mj_model)
     mjx_model = jax.tree_util.tree_map(
         lambda x: x.astype(dtype) if isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating) else x,

@@ -7,7 +7,7 @@ import numpy as np
 
 from armear_jax.arm.safety import Environment
 
-__all__ = ["scene_xml", "OVERVIEW_CAMERA"]
+__all__ = ["scene_xml", "scene_assets", "build_scene", "OVERVIEW_CAMERA"]
 
 # Overview camera: position, look-at point, vertical field of view (degrees).
 OVERVIEW_CAMERA = ((1.5, -1.2, 1.1), (0.2, 0.0, 0.45), 45.0)
@@ -56,10 +56,31 @@ def scene_xml(environment: Environment = Environment(), talker_yaw_deg: float | 
             f'<geom name="talker_speaker" type="box" pos="-0.08 0 -0.05" size="0.07 0.1 0.14" rgba="0.15 0.15 0.17 1"/>'
             f'<geom name="talker_stand" type="cylinder" pos="-0.08 0 {-stand / 2}" size="0.015 {stand / 2}" '
             f'rgba="0.3 0.3 0.3 1"/>'
-            f'<geom name="face_poster" type="box" pos="0.0 0 0" size="0.005 0.09 0.12" rgba="0.95 0.8 0.7 1"/>'
+            f'<geom name="face_poster" type="box" pos="0.0 0 0" size="0.005 0.09 0.12" material="talker_face"/>'
             f'<site name="talker_mouth" pos="0.01 0 -0.05" size="0.01" rgba="1 0 0 1"/></body>')
     if noise_position is not None:
         nx, ny, nz = noise_position
         parts.append(f'<body name="noise_source" pos="{nx} {ny} {nz}"><geom name="noise_speaker" type="box" '
                      f'size="0.12 0.12 0.2" rgba="0.6 0.1 0.1 1"/></body>')
     return parts
+
+
+def scene_assets() -> tuple[list[str], dict[str, bytes]]:
+    """``<asset>`` fragments and files for `scene_xml`: the talker's face poster (`studies.make_talker_poster`)."""
+    from importlib import resources
+
+    png = (resources.files("armear_jax") / "data" / "talker_face.png").read_bytes()
+    xml = ['<texture name="talker_face" type="2d" file="talker_face.png"/>',
+           '<material name="talker_face" texture="talker_face" texuniform="false" texrepeat="1 1"/>']
+    return xml, {"talker_face.png": png}
+
+
+def build_scene(environment: Environment = Environment(), talker_yaw_deg: float | None = None,
+                noise_position=None, layout=None, distractors: list[str] | None = None):
+    """The arm (`build_arm`) in its scene: floor, table, walls, the talker with its face poster, noise
+    loudspeaker; `distractors` are extra worldbody XML fragments (e.g. boxes)."""
+    from armear_jax.arm.kinematics import build_arm
+
+    asset_xml, files = scene_assets()
+    world = scene_xml(environment, talker_yaw_deg, noise_position) + list(distractors or [])
+    return build_arm(layout, world, asset_extras=asset_xml, assets=files)
