@@ -3,7 +3,8 @@
     python -m studies.make_talker_poster      # needs scikit-image
 
 The paper mounted a printed face on a loudspeaker. We use the face of `skimage.data.astronaut()`
-(Eileen Collins, a NASA photograph in the public domain), cropped to the poster's 3:4 aspect.
+(Eileen Collins, a NASA photograph in the public domain), cropped to 3:4 around the face (MediaPipe finds
+it at the crop centre), about life size on the 21 x 28 cm poster.
 """
 
 from pathlib import Path
@@ -15,7 +16,7 @@ def main() -> int:
     import skimage.data
     from PIL import Image
 
-    image = skimage.data.astronaut()[0:280, 120:330]  # 210 x 280 px, 3:4
+    image = skimage.data.astronaut()[18:218, 150:300]  # 150 x 200 px (3:4), the face centred, 2/3 of the width
     out = Path(__file__).resolve().parents[1] / "armear_jax" / "data" / "talker_face.png"
     Image.fromarray(np.ascontiguousarray(image)).save(out, optimize=True)
     print(f"wrote {out} ({out.stat().st_size} bytes)")

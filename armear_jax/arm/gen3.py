@@ -123,7 +123,7 @@ def _camera(name: str, intrinsics) -> str:
     # the image-row coordinate cy grows downward, hence H/2 - cy.
     return (f'<camera name="{name}" quat="0 1 0 0" resolution="{width} {height}" '
             f'sensorsize="{width * pitch:.9g} {height * pitch:.9g}" focalpixel="{fx} {fy}" '
-            f'principalpixel="{cx - width / 2:.9g} {height / 2 - cy:.9g}"/>')
+            f'principalpixel="{width / 2 - cx:.9g} {height / 2 - cy:.9g}"/>')
 
 
 def _tool_frames(extras: dict[str, list[str]]) -> str:
@@ -174,7 +174,7 @@ def gen3_mjcf(body_extras: dict[str, list[str]] | None = None, world_extras: lis
   <default>
     <default class="collision"><geom contype="1" conaffinity="1" group="3" rgba="0.55 0.57 0.6 1"/></default>
   </default>
-  <visual><global offwidth="1280" offheight="960"/></visual>
+  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/></visual>
   <asset>{"".join(asset_extras or [])}</asset>
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>

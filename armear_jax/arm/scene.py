@@ -56,8 +56,8 @@ def scene_xml(environment: Environment = Environment(), talker_yaw_deg: float | 
             f'<geom name="talker_speaker" type="box" pos="-0.08 0 -0.05" size="0.07 0.1 0.14" rgba="0.15 0.15 0.17 1"/>'
             f'<geom name="talker_stand" type="cylinder" pos="-0.08 0 {-stand / 2}" size="0.015 {stand / 2}" '
             f'rgba="0.3 0.3 0.3 1"/>'
-            f'<geom name="face_poster" type="box" pos="0.0 0 0" size="0.005 0.09 0.12" material="talker_face"/>'
-            f'<site name="talker_mouth" pos="0.01 0 -0.05" size="0.01" rgba="1 0 0 1"/></body>')
+            f'<geom name="face_poster" type="box" pos="0.0 0 0" size="0.005 0.105 0.14" material="talker_face"/>'
+            f'<site name="talker_mouth" pos="0.01 0 -0.05" size="0.01" rgba="1 0 0 1" group="5"/></body>')
     if noise_position is not None:
         nx, ny, nz = noise_position
         parts.append(f'<body name="noise_source" pos="{nx} {ny} {nz}"><geom name="noise_speaker" type="box" '

@@ -12,6 +12,7 @@ import importlib
 SUBCOMMANDS = {
     "demo": ("armear_jax.cli.demo", "localise and enhance a synthetic 16-channel scene; write figures and a report"),
     "show-pose": ("armear_jax.cli.show_pose", "render the arm at a pose with its microphones numbered"),
+    "look": ("armear_jax.cli.look", "find the talker's face with the simulated wrist camera; print its 3-D position"),
     "fetch-models": ("armear_jax.cli.fetch_models", "put the official face-detection models into the local cache (set-up)"),
     "train": ("training.main", "train the BLSTM mask network (configs paper, small, causal, tiny); resumable"),
 }

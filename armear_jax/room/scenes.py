@@ -264,9 +264,10 @@ def overall_grid(snrs=SNRS_DB, segments: int = 4) -> Iterator[TestCase]:
 
 
 def case_scene(case: TestCase, speech_distance: float = 1.5, noise_distance: float = 2.0,
-               talker_height: float = 0.45, noise_height: float = 0.25, seed: int = 0, **scene) -> Scene:
+               talker_height: float = 0.85, noise_height: float = 0.25, seed: int = 0, **scene) -> Scene:
     """The `Scene` of one grid case: the talker `speech_distance` m from the base at `talker_height`
-    (m above the table; 1.2 m above the floor), the noise loudspeaker likewise; other `Scene` fields via `scene`."""
+    (m above the table: a standing talker's face, 1.6 m above the floor, in view of the face-detection pose),
+    the noise loudspeaker likewise (1.0 m above the floor); other `Scene` fields via `scene`."""
     talker = Talker(tuple(position_from_doa(case.speech_doa, speech_distance, talker_height)))
     noise = NoiseSource(case.noise_type, tuple(position_from_doa(case.noise_doa, noise_distance, noise_height)),
                         seed=seed * 100 + case.segment)

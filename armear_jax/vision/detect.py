@@ -54,12 +54,13 @@ def _check_image(image) -> np.ndarray:
 class FaceDetector:
     """Detect faces with ``backend="mediapipe"`` (model ``full_range`` or ``short_range``) or ``"haar"``.
 
-    The full-range model finds faces down to about 20 px (a face at 2 m in a 640 x 480 frame);
-    the short-range one misses faces under about 60 px (about 1 m). Use as a context manager or
+    The full-range model finds the poster's life-size face from 0.6 to 2 m in a 640 x 480 frame
+    (about 45 px at 2 m, scored 0.45-0.5 there, hence `min_score` 0.4); the short-range one misses
+    faces under about 60 px (about 1 m). Use as a context manager or
     call `close`.
     """
 
-    def __init__(self, backend: str = "mediapipe", model: str = "full_range", min_score: float = 0.5,
+    def __init__(self, backend: str = "mediapipe", model: str = "full_range", min_score: float = 0.4,
                  cache=None):
         if backend not in ("mediapipe", "haar"):
             raise ValueError(f"`backend` must be 'mediapipe' or 'haar'; got {backend!r}.")
