@@ -94,11 +94,14 @@ class SimulatedCamera:
         self._depth = mujoco.Renderer(arm.mj_model, DEPTH.height, DEPTH.width)
         self._depth.enable_depth_rendering()
         self._rng = np.random.default_rng(seed)
+        import jax
+
+        from armear_jax.arm.kinematics import forward_kinematics
+
+        self._frames = jax.jit(lambda q: forward_kinematics(arm, q))  # closes over the model (see kinematics)
 
     def capture(self, q, frames: int = 5) -> Capture:
         """RGB and `frames` depth frames at joint angles `q` ``[7]`` (rad); the scene is static."""
-        from armear_jax.arm.kinematics import forward_kinematics
-
         self._data.qpos[:] = np.asarray(q, float)
         self._mujoco.mj_forward(self.arm.mj_model, self._data)
         self._color.update_scene(self._data, camera="wrist_color")
@@ -107,7 +110,7 @@ class SimulatedCamera:
         clean = self._depth.render().astype(np.float64)
         depth = np.stack([self.noise.apply(clean, self._rng) if self.noise else clean.astype(np.float32)
                           for _ in range(frames)])
-        f = forward_kinematics(self.arm, np.asarray(q, np.float32))
+        f = self._frames(np.asarray(q, np.float32))
         return Capture(rgb, depth, *(np.asarray(x, float) for x in (f.color_position, f.color_rotation,
                                                                      f.depth_position, f.depth_rotation)))
 
