@@ -54,7 +54,8 @@ def model_path(name: str = "full_range", cache: Path | None = None) -> Path:
     how = f"run `armear fetch-models` (pip downloads the official {SOURCE_WHEEL} wheel and extracts it)"
     if not path.is_file():
         raise FileNotFoundError(f"face model {name!r} not found at {path}; {how}, or set $ARMEAR_MODELS to a "
-                                f"folder holding {Path(inner).name}.")
+                                f"folder holding {Path(inner).name} (OpenCV's Haar cascade, FaceDetector('haar'), needs no "
+                                "model file).")
     if path.stat().st_size != size or _sha256(path) != sha:
         raise ValueError(f"face model {path} is corrupt or not the official file (expected {size} bytes, "
                          f"sha256 {sha}); delete it and {how}.")
