@@ -16,23 +16,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import time
 
+from benchmarks.bench_core import timed
+
 VARIANTS = ("torch", "jax-cudnn", "jax-scan", "jax-scan-bf16")
-
-
-def _time(step, repeats: int) -> float:
-    for _ in range(3):
-        step()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def run_torch(args) -> dict:
@@ -68,7 +58,7 @@ def run_torch(args) -> dict:
 
     if device == "cuda":
         torch.cuda.reset_peak_memory_stats()
-    seconds = _time(step, args.repeats)
+    seconds = timed(step, args.repeats)[1]
     peak = torch.cuda.max_memory_allocated() if device == "cuda" else None
     return {"variant": "torch", "device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
             "seconds": seconds, "peak_bytes": peak, "version": torch.__version__}
@@ -101,7 +91,7 @@ def run_jax(args, variant: str) -> dict:
         holder["state"], metrics = step_fn(holder["state"], batch)
         jax.block_until_ready(metrics["loss"])
 
-    seconds = _time(step, args.repeats)
+    seconds = timed(step, args.repeats)[1]
     stats = jax.devices()[0].memory_stats() or {}
     return {"variant": variant, "device": jax.devices()[0].device_kind, "seconds": seconds,
             "peak_bytes": stats.get("peak_bytes_in_use"), "version": jax.__version__}

@@ -11,20 +11,14 @@ cascade (the peer) on the same frame; prints medians and the ratio to Haar.
 from __future__ import annotations
 
 import os
-import statistics
-import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from benchmarks.bench_core import timed  # noqa: E402
+
 
 def _median(fn, repeats: int = 20) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return timed(fn, repeats)[1]
 
 
 def main() -> None:
