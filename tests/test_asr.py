@@ -1,0 +1,40 @@
+"""Whisper base assembled from its two PyPI parts, digest-checked; transcription of the embedded speech."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from armear_jax import datasets as D
+from armear_jax.metrics import word_error_rate
+
+pytest.importorskip("faster_whisper")
+asr = pytest.importorskip("armear_jax.asr")
+
+
+@pytest.fixture(scope="module")
+def transcriber():
+    return asr.Transcriber(cpu_threads=2)
+
+
+def test_whisper_base_is_assembled_and_checked(tmp_path):
+    folder = asr.whisper_model(tmp_path)
+    assert sorted(p.name for p in folder.iterdir()) == sorted(asr.WHISPER_BASE_FILES)
+    assert (folder / "model.bin").stat().st_size == 145_217_532
+    tampered = tmp_path / "tampered" / "faster-whisper-base"
+    shutil.copytree(folder, tampered)
+    with open(tampered / "vocabulary.txt", "a") as f:
+        f.write("extra\n")
+    with pytest.raises(ValueError, match="does not match the published Whisper base digest"):
+        asr.whisper_model(tmp_path / "tampered")
+    with pytest.raises(FileNotFoundError, match="not a CTranslate2 Whisper folder"):
+        asr.Transcriber(model=tmp_path)
+
+
+def test_transcribes_the_embedded_test_speech(transcriber):
+    items = D.embedded_speech("test")[:8]
+    hypotheses = [transcriber.transcribe(u.load()) for u in items]
+    per_segment, mean = word_error_rate([u.text for u in items], hypotheses)
+    assert mean < 0.35, list(zip(hypotheses, [u.text for u in items]))  # TTS voices: about 5-20 % (assets.md)
+    with pytest.raises(ValueError, match="mono"):
+        transcriber.transcribe(np.zeros((2, 16000), np.float32))
