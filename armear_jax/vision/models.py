@@ -9,7 +9,6 @@ the model cache and checks their SHA-256; at run time `model_path` only reads th
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import subprocess
@@ -17,6 +16,8 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
+
+from armear_jax._files import file_sha256, model_cache
 
 __all__ = ["FACE_MODELS", "model_cache", "model_path", "fetch_models"]
 
@@ -30,21 +31,6 @@ FACE_MODELS = {
 SOURCE_WHEEL = "mediapipe==0.10.21"
 
 
-def model_cache() -> Path:
-    """``$ARMEAR_MODELS``, else ``$XDG_CACHE_HOME/armear_jax/models`` (default ``~/.cache/armear_jax/models``)."""
-    if os.environ.get("ARMEAR_MODELS"):
-        return Path(os.environ["ARMEAR_MODELS"])
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "armear_jax" / "models"
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def model_path(name: str = "full_range", cache: Path | None = None) -> Path:
     """The checked local file of face model `name` (``full_range`` or ``short_range``)."""
     if name not in FACE_MODELS:
@@ -56,7 +42,7 @@ def model_path(name: str = "full_range", cache: Path | None = None) -> Path:
         raise FileNotFoundError(f"face model {name!r} not found at {path}; {how}, or set $ARMEAR_MODELS to a "
                                 f"folder holding {Path(inner).name} (OpenCV's Haar cascade, FaceDetector('haar'), needs no "
                                 "model file).")
-    if path.stat().st_size != size or _sha256(path) != sha:
+    if path.stat().st_size != size or file_sha256(path) != sha:
         raise ValueError(f"face model {path} is corrupt or not the official file (expected {size} bytes, "
                          f"sha256 {sha}); delete it and {how}.")
     return path

@@ -67,8 +67,8 @@ def find_talker(arm, camera, detector: FaceDetector, azimuth_deg: float, q_start
     for azimuth in scan_azimuths(azimuth_deg, step_deg, steps):
         q = look_pose(np.deg2rad(azimuth))
         report = check_pose(arm, q, environment, margins)
-        times, waypoints = plan_trajectory(q_now, q)
         if report.ok:
+            times, waypoints = plan_trajectory(q_now, q)
             report = check_trajectory(arm, waypoints, environment, margins)
         if not report.ok:
             skipped.append((azimuth, "; ".join(report.violations)))
