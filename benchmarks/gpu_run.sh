@@ -18,8 +18,13 @@ for bidir in (True, False):
     b = lstm_layers(w, x, MaskNetConfig(hidden=256, bidirectional=bidir, backend="scan"))
     print("cudnn vs scan, bidirectional", bidir, "max |diff|", float(np.abs(a - b).max()))
 PY
+# PART=bench runs the checks and benchmarks, PART=train the training; unset runs both (over 10 minutes).
+if [ "${PART:-bench}" != train ]; then
 timeout 150 python -m benchmarks.bench_room --batch 256 --json "$OUT/results_room_gpu.json" 2>&1 | grep -v warp | tail -20
 timeout 220 python -m benchmarks.bench_masker --json "$OUT/results_masker_gpu.json" 2>&1 | tail -8
+fi
+if [ "${PART:-train}" != bench ]; then
 python -m training.main --config small --workdir "$OUT/small" --time-limit "${TRAIN_SECONDS:-180}" \
   --set num_steps="${TRAIN_STEPS:-3000}" 2>&1 | tr '\r' '\n' | grep -v '^\[#' | tail -22
 rm -f "$OUT/small/checkpoint.msgpack"
+fi
