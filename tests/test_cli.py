@@ -17,15 +17,28 @@ def test_help_lists_subcommands():
     assert result.returncode == 0 and "demo" in result.stdout and "show-pose" in result.stdout
 
 
-@pytest.mark.parametrize("snr", [5.0])
-def test_demo_localises_enhances_and_writes_a_report(tmp_path, snr):
-    result = _armear("demo", "--seconds", "1.5", "--seed", "3", "--snr", str(snr), "--out", str(tmp_path), timeout=300)
-    assert result.returncode == 0, result.stderr
+def test_demo_runs_the_whole_system_and_writes_a_report(tmp_path):
+    result = _armear("demo", "--seed", "2", "--snr", "5", "--out", str(tmp_path), timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for stage in ["record at the start pose", "SSL", "turn, look for the face", "IK: listening pose",
+                  "move to the listening pose", "masks and MVDR at the listening pose", "ASR"]:
+        assert stage in result.stdout  # progress, stage by stage
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["doa_error_deg"]["whitened"] < 15.0
-    assert summary["si_sdr_improvement_db"] > 3.0
-    for name in ["report.md", "srp_map.png", "spectrograms.png", "scene_top.png", "enhanced.wav", "mixture_16ch.wav"]:
+    assert summary["status"] == "ok"
+    assert summary["doa"]["error_deg"] < 15.0 and summary["face"]["error_m"] < 0.05
+    si = summary["si_sdr_db"]
+    assert si["mvdr_final"] > si["mic16_start"] + 1.0
+    for key in ["mic16_start", "mic16_listening", "mvdr_final"]:
+        assert 0.0 <= summary["asr"][key]["wer"] <= 1.0 and isinstance(summary["asr"][key]["text"], str)
+    assert summary["asr"]["mvdr_final"]["wer"] <= summary["asr"]["mic16_start"]["wer"]
+    assert len(summary["poses_deg"]["listening"]) == 7 and summary["stage_seconds"]["total"] < 180
+    report = (tmp_path / "report.md").read_text()
+    for name in ["scene_top.png", "arm_poses.png", "srp_map.png", "spectrograms.png"]:
+        assert (tmp_path / name).stat().st_size > 10_000 and name in report
+    for name in ["start_16ch.wav", "listening_16ch.wav", "mic16_start.wav", "enhanced.wav"]:
         assert (tmp_path / name).stat().st_size > 0
+    bad = _armear("demo", "--reference", "17", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "1..16" in bad.stdout
 
 
 def test_show_pose_renders_and_reports(tmp_path):

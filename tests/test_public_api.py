@@ -37,7 +37,7 @@ def test_room_public_names_are_exported_and_documented():
 def test_arm_public_names_are_exported_and_documented():
     from armear_jax import arm
 
-    for name in ["gen3", "ik", "kinematics", "kortex", "layout", "poses", "safety", "scene"]:
+    for name in ["gen3", "ik", "kinematics", "kortex", "layout", "listening", "poses", "safety", "scene"]:
         module = importlib.import_module(f"armear_jax.arm.{name}")
         assert module.__doc__, name
         for public in module.__all__:
@@ -45,6 +45,16 @@ def test_arm_public_names_are_exported_and_documented():
             if inspect.isfunction(obj):
                 assert obj.__doc__, f"arm.{name}.{public} has no docstring"
                 assert getattr(arm, public) is obj, f"arm.{name}.{public} not re-exported from armear_jax.arm"
+
+
+def test_pipeline_and_simulation_names_are_documented():
+    for name in ["pipeline", "simulation", "asr"]:
+        module = importlib.import_module(f"armear_jax.{name}")
+        assert module.__doc__, name
+        for public in module.__all__:
+            obj = getattr(module, public)
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                assert obj.__doc__, f"{name}.{public} has no docstring"
 
 
 def test_every_public_name_is_exported_and_documented():

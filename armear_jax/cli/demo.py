@@ -1,208 +1,331 @@
-"""`armear demo`: localise and enhance a synthetic 16-channel scene, then report.
+"""`armear demo`: the paper's whole system once, in simulation, with a report.
 
-A talker (speech-like test signal) and a directional noise source in free field around the
-arm's 16 mics in the Stat. 1 pose (forward kinematics of the default layout), mixed at the requested SNR on sub-array A (the paper's rule), plus a
-little sensor noise. Oracle IRMs (eq. 1) feed the paper's SSL (whitened SRP-PHAT on
-sub-arrays A and B, α = 0.1, median azimuth) and the Souden MVDR with reference mic 16.
+A 5 x 5 x 2.75 m room (RT60 0.4 s), a talker (a face poster on a loudspeaker, 1.5 m away, at a
+random DoA) reading two shipped test sentences, one industrial noise loudspeaker, 0 dB SNR on
+sub-array A. The arm records in Stat. 1, localises with the BLSTM masks, turns, finds the face
+with MediaPipe in the simulated wrist camera, moves to the listening pose by IK and records
+again; the MVDR (reference mic 16) output is transcribed by Whisper base.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed: talker and noise DoAs, noise type, sentences")
     parser.add_argument("--snr", type=float, default=0.0, help="SNR in dB on sub-array A (default 0)")
-    parser.add_argument("--talker-doa", type=float, default=None, help="talker azimuth in degrees (default: random)")
-    parser.add_argument("--noise-doa", type=float, default=None, help="noise azimuth in degrees (default: random)")
-    parser.add_argument("--seconds", type=float, default=3.0, help="duration (default 3 s)")
+    parser.add_argument("--noise", choices=NOISES, default=None, help="industrial noise type (default: by seed)")
+    parser.add_argument("--talker-doa", type=float, default=None, help="talker azimuth in degrees (default: by seed)")
+    parser.add_argument("--noise-doa", type=float, default=None, help="noise azimuth in degrees (default: by seed)")
+    parser.add_argument("--talker-distance", type=float, default=1.5, help="talker distance from the base (m)")
+    parser.add_argument("--masks", choices=("dnn", "oracle"), default="dnn",
+                        help="the BLSTM masks (default, as deployed) or oracle IRMs (eq. 1)")
+    parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
+    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, or 'auto' (default 16)")
+    parser.add_argument("--no-asr", action="store_true", help="skip Whisper (faster)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/demo"), help="output folder")
-    parser.add_argument("--masks", choices=("oracle", "dnn"), default="oracle",
-                        help="oracle IRMs (eq. 1) or the BLSTM mask network (default oracle)")
-    parser.add_argument("--weights", type=Path, default=None,
-                        help="mask network weights (default: the shipped small model); e.g. WORKDIR/mask_net.msgpack")
 
 
-class _Stages:
-    """Prints each stage as it starts and records its wall time."""
+def _choose(args, rng) -> dict:
+    from armear_jax import datasets
 
-    def __init__(self):
-        self.times: dict[str, float] = {}
-        self._name, self._start = None, 0.0
-
-    def start(self, name: str):
-        self.stop()
-        print(f"[{len(self.times) + 1}] {name} ...", flush=True)
-        self._name, self._start = name, time.perf_counter()
-
-    def stop(self):
-        if self._name is not None:
-            self.times[self._name] = time.perf_counter() - self._start
-            print(f"    done in {self.times[self._name]:.2f} s", flush=True)
-            self._name = None
+    talker = float(rng.uniform(0, 360)) if args.talker_doa is None else args.talker_doa % 360
+    noise = (talker + float(rng.uniform(60, 300))) % 360 if args.noise_doa is None else args.noise_doa % 360
+    kind = args.noise or NOISES[int(rng.integers(len(NOISES)))]
+    test = datasets.embedded_speech("test")
+    voices = sorted({u.voice for u in test})
+    voice = voices[int(rng.integers(len(voices)))]
+    pool = [u for u in test if u.voice == voice]
+    picks = [pool[i] for i in rng.choice(len(pool), size=2, replace=False)]
+    return {"talker_doa": talker, "noise_doa": noise, "noise": kind, "utterances": picks}
 
 
 def run(args: argparse.Namespace) -> int:
-    stages = _Stages()
-    stages.start("importing JAX and building the scene")
-    import jax
-    import jax.numpy as jnp
-
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
+    reference = None if args.reference == "auto" else int(args.reference)
+    if reference is not None and not 1 <= reference <= 16:
+        print(f"armear demo: --reference must be 1..16 or 'auto'; got {args.reference!r}")
+        return 2
+    t0 = time.perf_counter()
+    say = lambda text: print(f"[{time.perf_counter() - t0:6.1f} s] {text}", flush=True)  # noqa: E731
+    say("loading JAX, MuJoCo, MediaPipe" + ("" if args.no_asr else " and Whisper base"))
     import armear_jax as aj
+    from armear_jax import arm as A
+    from armear_jax import pipeline as P
+    from armear_jax import simulation as S
+    from armear_jax.vision import FaceDetector
 
     rng = np.random.default_rng(args.seed)
-    talker_doa = float(rng.uniform(0, 360)) if args.talker_doa is None else args.talker_doa % 360
-    noise_doa = (talker_doa + float(rng.uniform(60, 300))) % 360 if args.noise_doa is None else args.noise_doa % 360
-    n = int(args.seconds * aj.SAMPLE_RATE)
-    from armear_jax import arm
+    choice = _choose(args, rng)
+    gap = np.zeros(int(0.3 * aj.SAMPLE_RATE), np.float32)
+    speech = np.concatenate([choice["utterances"][0].load(), gap, choice["utterances"][1].load()])
+    truth = " ".join(u.text for u in choice["utterances"])
+    world = S.make_world(choice["talker_doa"], choice["noise_doa"], choice["noise"], args.snr, seed=args.seed,
+                         talker_distance=args.talker_distance)
+    config = P.PipelineConfig(reference="auto" if reference is None else reference - 1,
+                              environment=world.environment)
+    arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=args.seed)
+    masker = P.oracle_masker if args.masks == "oracle" else P.dnn_masker(args.weights)
+    transcriber = None
+    if not args.no_asr:
+        from armear_jax.asr import Transcriber
 
-    mics = arm.mic_positions(arm.build_arm(), jnp.asarray(arm.named_pose("stat_1"), jnp.float32))  # [16, 3]
-    talker = jnp.array([1.5 * np.cos(np.deg2rad(talker_doa)), 1.5 * np.sin(np.deg2rad(talker_doa)), 1.2], jnp.float32)
-    noise_source = jnp.array([2.0 * np.cos(np.deg2rad(noise_doa)), 2.0 * np.sin(np.deg2rad(noise_doa)), 0.8], jnp.float32)
-    key_speech, key_noise, key_sensor = jax.random.split(jax.random.PRNGKey(args.seed), 3)
-    speech = aj.point_source(aj.speech_like(key_speech, n), mics, talker)
-    noise = aj.point_source(jax.random.normal(key_noise, (n,)), mics, noise_source)
-    a = aj.SUBARRAYS["A"]
-    gain = jnp.sqrt(jnp.sum(speech[a] ** 2) / jnp.sum(noise[a] ** 2) / 10 ** (args.snr / 10))
-    sensor = 0.003 * jnp.sqrt(jnp.mean(speech**2)) * jax.random.normal(key_sensor, (16, n))
-    noise = gain * noise + sensor
-    mixture = speech + noise
-
-    stages.start(f"STFT and {'oracle ideal ratio masks (eq. 1)' if args.masks == 'oracle' else 'DNN masks (BLSTM)'}")
-    spec_y, spec_x, spec_b = aj.stft(mixture), aj.stft(speech), aj.stft(noise)
-    if args.masks == "oracle":
-        masks = aj.ideal_ratio_mask(spec_x, spec_b)
-    else:
-        config, variables = aj.load_mask_net(args.weights)
-        masks = jax.jit(aj.predict_masks, static_argnums=0)(config, variables, spec_y)
-
-    stages.start("SSL: whitened SRP-PHAT on sub-arrays A+B (online SCMs, alpha 0.1)")
-    grid = aj.icosphere(4)
-    ab = slice(0, 8)
-    weights = aj.srp_weights(mics[ab], grid)
-    whitened_map = jax.jit(aj.whitened_srp_phat_map)(spec_y[ab], aj.pool_masks(masks[ab]), weights)
-    plain_map = jax.jit(aj.srp_phat_map)(spec_y[ab], weights)
-    doa = float(np.rad2deg(aj.median_azimuth(aj.frame_azimuths(whitened_map, grid))))
-    doa_plain = float(np.rad2deg(aj.median_azimuth(aj.frame_azimuths(plain_map, grid))))
-    true_doa = float(np.rad2deg(aj.azimuth(talker)))
-
-    stages.start("SE: Souden MVDR, reference mic 16")
-    phi_xx, phi_bb = aj.masked_scms(spec_y, masks)
-    enhanced = aj.istft(aj.apply_weights(aj.mvdr_weights(phi_xx, phi_bb), spec_y)[None], n)[0]
-    best_ref = int(aj.select_reference(phi_xx, phi_bb))
-    ref = aj.REFERENCE_MIC
-    si_in, si_out = float(aj.si_sdr(mixture[ref], speech[ref])), float(aj.si_sdr(enhanced, speech[ref]))
-
-    stages.start("writing audio, figures and report")
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    _write_outputs(out, mixture, enhanced, whitened_map, plain_map, grid, spec_y[ref], aj.stft(enhanced[None])[0],
-                   mics, talker, noise_source)
-    errors = {
-        "whitened": float(np.rad2deg(aj.azimuth_error(np.deg2rad(doa), np.deg2rad(true_doa)))),
-        "plain": float(np.rad2deg(aj.azimuth_error(np.deg2rad(doa_plain), np.deg2rad(true_doa)))),
-    }
-    stages.stop()
-    summary = {
-        "seed": args.seed, "snr_db": args.snr, "masks": args.masks, "talker_doa_deg": true_doa, "noise_doa_deg": noise_doa,
-        "doa_whitened_deg": doa, "doa_plain_deg": doa_plain, "doa_error_deg": errors,
-        "si_sdr_mic16_db": si_in, "si_sdr_mvdr_db": si_out, "si_sdr_improvement_db": si_out - si_in,
-        "best_reference_mic_by_estimated_snr": best_ref + 1, "stage_seconds": stages.times,
-    }
+        transcriber = Transcriber()
+    say(f"talker at {choice['talker_doa']:.0f} deg, {choice['noise']} noise at {choice['noise_doa']:.0f} deg, "
+        f"SNR {args.snr:g} dB, {args.masks} masks")
+    with camera, FaceDetector() as detector:
+        result = P.run_pipeline(arm, microphones, camera, detector, model, masker, config, transcriber, say)
+        say("evaluating, writing audio, figures and the report")
+        summary = _evaluate(args, choice, world, result, truth, transcriber, masker)
+        out = args.out
+        out.mkdir(parents=True, exist_ok=True)
+        _write_audio(out, result)
+        _figures(out, world, result, model, camera)
+    summary["stage_seconds"] = result.stage_seconds | {"total": time.perf_counter() - t0}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    _write_report(out, summary)
-    print()
-    print(f"talker DoA {true_doa:6.1f} deg | whitened SRP-PHAT {doa:6.1f} deg (error {errors['whitened']:.1f}) | "
-          f"plain SRP-PHAT {doa_plain:6.1f} deg (error {errors['plain']:.1f}) | noise at {noise_doa:.1f} deg")
-    print(f"SI-SDR at mic 16: {si_in:5.1f} dB -> MVDR {si_out:5.1f} dB (improvement {si_out - si_in:+.1f} dB); "
-          f"best reference by estimated SNR: mic {best_ref + 1}")
-    print(f"outputs in {out}/ (report.md, summary.json, wavs, figures)")
-    return 0
+    (out / "report.md").write_text(_report(summary))
+    say("done")
+    _print(summary, out)
+    return 0 if result.status == "ok" else 1
 
 
-def _write_outputs(out, mixture, enhanced, whitened_map, plain_map, grid, spec_in, spec_out, mics, talker, noise_source):
-    import matplotlib
+def _evaluate(args, choice, world, result, truth, transcriber, masker) -> dict:
+    import armear_jax as aj
+    from armear_jax import pipeline as P
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ref = aj.REFERENCE_MIC
+    first, second = result.first, result.second
+    final = second if second is not None else first
+    start_mvdr, _ = P.mvdr_enhance(aj.stft(first.audio), masker(first, aj.stft(first.audio)), result.reference,
+                                   first.audio.shape[-1])
+    si = {"mic16_start": float(aj.si_sdr(first.audio[ref], first.speech[ref])),
+          "mvdr_start": float(aj.si_sdr(start_mvdr, first.speech[result.reference])),
+          "mic16_listening": None if second is None else float(aj.si_sdr(second.audio[ref], second.speech[ref])),
+          "mvdr_final": float(aj.si_sdr(result.enhanced, final.speech[result.reference]))}
+    asr = {"reference": truth}
+    if transcriber is not None:
+        clips = {"mic16_start": first.audio[ref], "mvdr_final": result.enhanced}
+        if second is not None:
+            clips["mic16_listening"] = second.audio[ref]
+        for name, clip in clips.items():
+            text = result.transcript if name == "mvdr_final" else transcriber.transcribe(clip)
+            asr[name] = {"text": text, "wer": float(aj.word_error_rate(truth, text)[1])}
+    truth_doa = P.talker_azimuth_deg(world.scene.talker.position)
+    face = result.face
+    return {
+        "status": result.status, "message": result.message, "seed": args.seed, "snr_db": args.snr,
+        "masks": args.masks, "noise": choice["noise"], "noise_doa_deg": choice["noise_doa"],
+        "utterances": [u.id for u in choice["utterances"]],
+        "doa": {"truth_deg": truth_doa, "estimate_deg": result.ssl.azimuth_deg,
+                "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))},
+        "face": {"truth_m": list(world.face), "estimate_m": None if face is None else face.tolist(),
+                 "error_m": None if face is None else float(np.linalg.norm(face - np.asarray(world.face))),
+                 "looked_at_deg": [] if result.search is None else list(result.search.tried)},
+        "poses_deg": {"start": np.rad2deg(first.q).round(2).tolist(),
+                      "look": None if result.search is None else np.rad2deg(result.search.q).round(2).tolist(),
+                      "listening": None if second is None else np.rad2deg(second.q).round(2).tolist()},
+        "listening": None if result.plan is None else {
+            "status": result.plan.status, "target_m": result.plan.target.tolist(),
+            "distance_to_face_m": result.plan.distance, "ik_error_m": result.plan.position_error,
+            "reason": result.plan.reason},
+        "reference_mic": result.reference + 1, "enhanced_at": result.enhanced_at,
+        "si_sdr_db": si, "asr": asr, "move_seconds": result.move_seconds,
+    }
+
+
+def _write_audio(out: Path, result) -> None:
     import soundfile as sf
 
     import armear_jax as aj
 
-    peak = float(np.max(np.abs(mixture))) or 1.0
-    sf.write(out / "mixture_16ch.wav", np.asarray(mixture).T / peak, aj.SAMPLE_RATE, subtype="FLOAT")
-    sf.write(out / "enhanced.wav", np.asarray(enhanced) / peak, aj.SAMPLE_RATE, subtype="FLOAT")
+    peak = float(np.max(np.abs(result.first.audio))) or 1.0
+    sf.write(out / "start_16ch.wav", result.first.audio.T / peak, aj.SAMPLE_RATE, subtype="FLOAT")
+    sf.write(out / "mic16_start.wav", result.first.audio[aj.REFERENCE_MIC] / peak, aj.SAMPLE_RATE, subtype="FLOAT")
+    if result.second is not None:
+        sf.write(out / "listening_16ch.wav", result.second.audio.T / peak, aj.SAMPLE_RATE, subtype="FLOAT")
+    sf.write(out / "enhanced.wav", result.enhanced / peak, aj.SAMPLE_RATE, subtype="FLOAT")
 
-    bins = (np.asarray(np.rad2deg(aj.azimuth(grid))) // 2).astype(int)  # 2-degree azimuth bins
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
-    for ax, power, title in [(axes[0], whitened_map, "whitened SRP-PHAT (paper)"), (axes[1], plain_map, "plain SRP-PHAT")]:
-        profile = np.full((power.shape[0], 180), -np.inf)  # max over elevation in each azimuth bin: [T, 180]
-        np.maximum.at(profile.T, bins, np.asarray(power).T)
-        profile[np.isinf(profile)] = float(np.min(power))  # azimuth bins the grid leaves empty
-        ax.imshow(profile.T, aspect="auto", origin="lower", extent=[0, power.shape[0], 0, 360], cmap="magma")
-        ax.axhline(float(np.rad2deg(aj.azimuth(talker))), color="c", ls="--", lw=1, label="talker")
-        ax.axhline(float(np.rad2deg(aj.azimuth(noise_source))), color="w", ls=":", lw=1, label="noise")
-        ax.set(title=title + " (max over elevation)", xlabel="frame")
-    axes[0].set_ylabel("azimuth (deg)")
-    axes[0].legend(loc="upper right", fontsize=8)
+
+def _figures(out: Path, world, result, model, camera) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import jax.numpy as jnp
+    import matplotlib.pyplot as plt
+    import mujoco
+
+    import armear_jax as aj
+    from armear_jax.arm import forward_kinematics
+
+    poses = {"start": result.first.q}
+    if result.second is not None:
+        poses["listening"] = result.second.q
+    frames = {k: forward_kinematics(model, jnp.asarray(q, jnp.float32)) for k, q in poses.items()}
+
+    # the scene from above
+    fig, ax = plt.subplots(figsize=(6, 6))
+    lo, hi = world.environment.room_min, world.environment.room_max
+    ax.add_patch(plt.Rectangle(lo[:2], hi[0] - lo[0], hi[1] - lo[1], fill=False, lw=1.5, color="0.3"))
+    for (name, f), color in zip(frames.items(), ("0.55", "tab:blue"), strict=False):
+        start, end = np.asarray(f.capsule_start), np.asarray(f.capsule_end)
+        for s, e in zip(start, end, strict=True):
+            ax.plot([s[0], e[0]], [s[1], e[1]], color=color, lw=5, alpha=0.6, solid_capstyle="round")
+        m = np.asarray(f.mic_positions)
+        ax.scatter(m[:, 0], m[:, 1], s=10, color=color, zorder=3, label=f"arm + mics, {name} pose")
+    face, noise = np.asarray(world.face), np.asarray(world.scene.noises[0].position)
+    ax.scatter(*face[:2], marker="*", s=260, c="tab:green", zorder=4, label="talker (face)")
+    ax.scatter(*noise[:2], marker="X", s=140, c="tab:red", zorder=4, label="noise loudspeaker")
+    if result.face is not None:
+        ax.scatter(*result.face[:2], marker="+", s=200, c="k", zorder=5, label="face estimate (camera + depth)")
+    a = np.deg2rad(result.ssl.azimuth_deg)
+    ax.plot([0, 2.2 * np.cos(a)], [0, 2.2 * np.sin(a)], "k--", lw=1, label=f"SSL {result.ssl.azimuth_deg:.0f} deg")
+    ax.set(aspect="equal", xlim=(lo[0] - 0.1, hi[0] + 0.1), ylim=(lo[1] - 0.1, hi[1] + 0.1), xlabel="x (m)",
+           ylabel="y (m)", title="the scene from above (base frame)")
+    ax.legend(fontsize=7, loc="lower left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "scene_top.png", dpi=110)
+    plt.close(fig)
+
+    # the arm at its poses (MuJoCo, overview camera) and the wrist camera's view
+    data = mujoco.MjData(model.mj_model)
+    option = mujoco.MjvOption()
+    option.sitegroup[:] = 1
+    images = []
+    with mujoco.Renderer(model.mj_model, 480, 640) as renderer:
+        for q in poses.values():
+            data.qpos[:] = q
+            mujoco.mj_forward(model.mj_model, data)
+            renderer.update_scene(data, camera="overview", scene_option=option)
+            images.append(renderer.render().copy())
+    wrist = None if result.search is None or result.search.image is None else result.search.image
+    panels = list(zip(poses, images, strict=True)) + ([("wrist camera at the look pose", wrist)] if wrist is not None else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.9))
+    for ax, (title, image) in zip(np.atleast_1d(axes), panels, strict=True):
+        ax.imshow(image)
+        if title.startswith("wrist") and result.search.face is not None:
+            x, y, w, h = result.search.face.box
+            ax.add_patch(plt.Rectangle((x, y), w, h, fill=False, color="lime", lw=2))
+            ax.text(x, y - 6, f"face {result.search.face.score:.2f}", color="lime", fontsize=8)
+        ax.set_title(title if title.startswith("wrist") else f"{title} pose", fontsize=10)
+        ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(out / "arm_poses.png", dpi=100)
+    plt.close(fig)
+
+    # the SRP map: max over elevation in 2-degree azimuth bins, per frame
+    power, grid = result.ssl.power_map, result.ssl.grid
+    bins = (np.rad2deg(np.arctan2(grid[:, 1], grid[:, 0])) % 360 // 2).astype(int)
+    profile = np.full((power.shape[0], 180), -np.inf)
+    np.maximum.at(profile.T, bins, power.T)
+    profile[np.isinf(profile)] = float(power.min())
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    ax.imshow(profile.T, aspect="auto", origin="lower", extent=[0, power.shape[0] * 128 / aj.SAMPLE_RATE, 0, 360],
+              cmap="magma")
+    ax.axhline(np.rad2deg(np.arctan2(face[1], face[0])) % 360, color="c", ls="--", lw=1, label="talker")
+    ax.axhline(np.rad2deg(np.arctan2(noise[1], noise[0])) % 360, color="w", ls=":", lw=1, label="noise")
+    ax.axhline(result.ssl.azimuth_deg, color="lime", lw=1, label="median estimate")
+    ax.set(xlabel="time (s)", ylabel="azimuth (deg)", title="whitened SRP-PHAT, sub-arrays A+B (max over elevation)")
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(out / "srp_map.png", dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
-    for ax, spec, title in [(axes[0], spec_in, "mic 16 (input)"), (axes[1], spec_out, "MVDR output")]:
-        db = 20 * np.log10(np.abs(np.asarray(spec)) + 1e-6)
-        ax.imshow(db, aspect="auto", origin="lower", vmin=db.max() - 70, vmax=db.max(), cmap="viridis",
-                  extent=[0, spec.shape[1] * 128 / aj.SAMPLE_RATE, 0, aj.SAMPLE_RATE / 2000])
+    # spectrograms
+    clips = [("mic 16, start pose", result.first.audio[aj.REFERENCE_MIC])]
+    if result.second is not None:
+        clips.append(("mic 16, listening pose", result.second.audio[aj.REFERENCE_MIC]))
+    clips.append((f"MVDR output (ref. mic {result.reference + 1})", result.enhanced))
+    fig, axes = plt.subplots(1, len(clips), figsize=(4.6 * len(clips), 3.4), sharey=True)
+    top = max(float(np.max(20 * np.log10(np.abs(np.asarray(aj.stft(c[None].astype(np.float32))[0])) + 1e-6)))
+              for _, c in clips)
+    for ax, (title, clip) in zip(axes, clips, strict=True):
+        db = 20 * np.log10(np.abs(np.asarray(aj.stft(clip[None].astype(np.float32))[0])) + 1e-6)
+        ax.imshow(db, aspect="auto", origin="lower", vmin=top - 70, vmax=top, cmap="viridis",
+                  extent=[0, db.shape[1] * 128 / aj.SAMPLE_RATE, 0, aj.SAMPLE_RATE / 2000])
         ax.set(title=title, xlabel="time (s)")
     axes[0].set_ylabel("frequency (kHz)")
     fig.tight_layout()
     fig.savefig(out / "spectrograms.png", dpi=110)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 5))
-    m = np.asarray(mics)
-    for name, sl in aj.SUBARRAYS.items():
-        ax.scatter(m[sl, 0], m[sl, 1], s=18, label=f"sub-array {name}")
-    ax.scatter(*np.asarray(talker)[:2], marker="*", s=200, c="c", label="talker")
-    ax.scatter(*np.asarray(noise_source)[:2], marker="X", s=120, c="k", label="noise")
-    ax.set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title="scene from above")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "scene_top.png", dpi=110)
-    plt.close(fig)
+
+def _fmt(value, unit="", digits=1):
+    return "—" if value is None else f"{value:.{digits}f}{unit}"
 
 
-def _write_report(out: Path, s: dict) -> None:
-    stage_rows = "\n".join(f"| {name} | {sec:.2f} |" for name, sec in s["stage_seconds"].items())
-    out.joinpath("report.md").write_text(f"""# armear demo report
+def _report(s: dict) -> str:
+    si, asr, doa, face = s["si_sdr_db"], s["asr"], s["doa"], s["face"]
+    rows = [("mic 16, start pose (input)", si["mic16_start"], "mic16_start"),
+            ("MVDR at the start pose (no arm motion)", si["mvdr_start"], None),
+            ("mic 16, listening pose", si["mic16_listening"], "mic16_listening"),
+            (f"MVDR at the {s['enhanced_at']} pose (output)", si["mvdr_final"], "mvdr_final")]
+    table = "\n".join(
+        f"| {name} | {_fmt(value, ' dB', 2)} | "
+        + (f"{asr[key]['wer'] * 100:.0f} % | {asr[key]['text']} |" if key in asr else "— | — |")
+        for name, value, key in rows)
+    stages = "\n".join(f"| {k} | {v:.2f} |" for k, v in s["stage_seconds"].items())
+    moves = ", ".join(f"{k} {v:.1f} s" for k, v in s["move_seconds"].items()) or "none"
+    status = "the pipeline ran to the end" if s["status"] == "ok" else f"**stopped early ({s['status']})**: {s['message']}"
+    listening = s["listening"] or {}
+    return f"""# armear demo report
 
-Synthetic free-field scene, the arm's 16 mics in the Stat. 1 pose (default layout), oracle masks, SNR {s['snr_db']:.1f} dB on sub-array A, seed {s['seed']}.
+Simulated room 5 x 5 x 2.75 m, RT60 0.4 s; talker 1.5 m away at {doa['truth_deg']:.1f} deg; {s['noise']} noise at
+{s['noise_doa_deg']:.1f} deg; SNR {s['snr_db']:g} dB on sub-array A; {s['masks']} masks; seed {s['seed']}.
+Status: {status}.
 
-| quantity | value |
+| stage | result |
 |---|---|
-| talker DoA (truth) | {s['talker_doa_deg']:.1f} deg |
-| noise DoA | {s['noise_doa_deg']:.1f} deg |
-| whitened SRP-PHAT estimate | {s['doa_whitened_deg']:.1f} deg (error {s['doa_error_deg']['whitened']:.1f} deg) |
-| plain SRP-PHAT estimate | {s['doa_plain_deg']:.1f} deg (error {s['doa_error_deg']['plain']:.1f} deg) |
-| SI-SDR mic 16 | {s['si_sdr_mic16_db']:.2f} dB |
-| SI-SDR MVDR (ref mic 16) | {s['si_sdr_mvdr_db']:.2f} dB |
-| best reference by estimated SNR | mic {s['best_reference_mic_by_estimated_snr']} |
+| SSL (whitened SRP-PHAT, A+B, α = 0.1) | {doa['estimate_deg']:.1f} deg (truth {doa['truth_deg']:.1f}, error {doa['error_deg']:.1f} deg) |
+| face search | looked at {', '.join(f'{a:.0f}' for a in face['looked_at_deg']) or 'nothing'} deg; face error {_fmt(None if face['error_m'] is None else face['error_m'] * 100, ' cm')} |
+| listening pose | {listening.get('status', '—')}: end effector {_fmt(listening.get('distance_to_face_m'), ' m', 2)} from the face, IK error {_fmt(None if listening.get('ik_error_m') is None else listening['ik_error_m'] * 1000, ' mm')} |
+| joint angles (deg) | start {s['poses_deg']['start']}, listening {s['poses_deg']['listening']} |
+| arm motion (planned durations) | {moves} |
+| MVDR reference | mic {s['reference_mic']} |
 
-![scene](scene_top.png)
+| signal | SI-SDR | WER | Whisper base transcript |
+|---|---|---|---|
+{table}
 
-![SRP maps](srp_map.png)
+Reference text: "{asr['reference']}"
+
+![scene from above](scene_top.png)
+
+![arm poses and wrist camera](arm_poses.png)
+
+![SRP map](srp_map.png)
 
 ![spectrograms](spectrograms.png)
 
-| stage | seconds |
+| stage | wall time (s) |
 |---|---|
-{stage_rows}
-""")
+{stages}
+
+Audio: `start_16ch.wav`, `listening_16ch.wav` (16 channels), `mic16_start.wav`, `enhanced.wav`; all figures
+in `summary.json`.
+"""
+
+
+def _print(s: dict, out: Path) -> None:
+    doa, face, si = s["doa"], s["face"], s["si_sdr_db"]
+    print()
+    print(f"status: {s['status']}" + (f" ({s['message']})" if s["message"] else ""))
+    print(f"DoA: truth {doa['truth_deg']:.1f} deg, SSL {doa['estimate_deg']:.1f} deg (error {doa['error_deg']:.1f} deg)")
+    if face["error_m"] is not None:
+        print(f"face: error {face['error_m'] * 100:.1f} cm; listening pose (deg) {s['poses_deg']['listening']}")
+    print(f"SI-SDR: mic 16 at start {si['mic16_start']:.1f} dB -> MVDR at the {s['enhanced_at']} pose "
+          f"{si['mvdr_final']:.1f} dB (MVDR without moving {si['mvdr_start']:.1f} dB)")
+    if "mvdr_final" in s["asr"]:
+        print(f"WER: mic 16 at start {s['asr']['mic16_start']['wer'] * 100:.0f} % -> enhanced "
+              f"{s['asr']['mvdr_final']['wer'] * 100:.0f} %")
+    print(f"report: {out / 'report.md'} (total {s['stage_seconds']['total']:.0f} s)")

@@ -6,7 +6,10 @@ corner (OpenCV's convention). "No face" is a result (`FaceResult.found` False), 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
+import sys
 
 import numpy as np
 
@@ -51,6 +54,21 @@ def _check_image(image) -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
+@contextlib.contextmanager
+def _native_stderr_to_null():
+    """Silence LiteRT's C++ start-up chatter on fd 2 (Python exceptions still propagate)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
 class FaceDetector:
     """Detect faces with ``backend="mediapipe"`` (model ``full_range`` or ``short_range``) or ``"haar"``.
 
@@ -72,7 +90,9 @@ class FaceDetector:
             options = vision.FaceDetectorOptions(base_options=BaseOptions(model_asset_path=str(model_path(model, cache))),
                                                  min_detection_confidence=min_score)
             self._mp = mp
-            self._detector = vision.FaceDetector.create_from_options(options)
+            with _native_stderr_to_null():
+                self._detector = vision.FaceDetector.create_from_options(options)
+            self._first = True
         else:
             import cv2
 
@@ -85,7 +105,13 @@ class FaceDetector:
         """All faces in `image` ``[H, W, 3]`` uint8 RGB, most confident first."""
         image = _check_image(image)
         if self.backend == "mediapipe":
-            result = self._detector.detect(self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=image))
+            frame = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=image)
+            if self._first:  # the first call logs a memory-alignment note from C++
+                with _native_stderr_to_null():
+                    result = self._detector.detect(frame)
+                self._first = False
+            else:
+                result = self._detector.detect(frame)
             faces = [Face((b.origin_x, b.origin_y, b.width, b.height), float(d.categories[0].score))
                      for d in result.detections for b in [d.bounding_box]]
         else:

@@ -1,0 +1,105 @@
+"""Simulated backends of the pipeline: an arm that follows its trajectories, microphones that render
+the room at the arm's pose, and a world that puts the talker's face (MuJoCo poster, seen by the
+simulated wrist camera) and mouth (the acoustic source, 5 cm below) in the same place.
+
+The real backends in `hardware/` satisfy the same `pipeline` interfaces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from armear_jax.arm.safety import Environment
+from armear_jax.pipeline import Recording
+from armear_jax.room.fields import position_from_doa
+from armear_jax.room.scenes import ArmDevice, NoiseSource, Scene, Talker, render
+
+__all__ = ["MOUTH_BELOW_FACE", "SimulatedArm", "SimulatedMicrophones", "World", "make_world", "simulated_backends"]
+
+MOUTH_BELOW_FACE = 0.05  # m: the loudspeaker's centre under the face poster's centre (arm.scene's talker_mouth site)
+
+
+class SimulatedArm:
+    """An arm that is wherever its last trajectory ended; `log` keeps every move (times, waypoints)."""
+
+    def __init__(self, q):
+        self.q = np.asarray(q, float).copy()
+        self.log: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def joint_angles(self) -> np.ndarray:
+        return self.q.copy()
+
+    def move(self, times, waypoints) -> None:
+        waypoints = np.asarray(waypoints, float)
+        if waypoints.ndim != 2 or waypoints.shape[1] != 7 or not np.allclose(waypoints[0], self.q, atol=1e-6):
+            raise ValueError(f"a move must be [K, 7] waypoints starting at the current pose {np.round(self.q, 4)}; "
+                             f"got shape {waypoints.shape}.")
+        self.log.append((np.asarray(times, float), waypoints))
+        self.q = waypoints[-1].copy()
+
+    @property
+    def seconds_moving(self) -> float:
+        return float(sum(t[-1] for t, _ in self.log))
+
+
+class SimulatedMicrophones:
+    """The 16 arm mics in `scene` with the dry `speech` ``[N]``: each `record(q)` renders the room at pose q
+    (the paper's mixing rule: the noise gain sets the SNR on sub-array A, which sits on the base).
+
+    `shadowing` lets the links attenuate the paths they cross (`room.Shadowing`). It is off by default:
+    that model blocks a talker behind the base (-20 dB at high frequency on the direct path) while
+    leaving the wall reflections whole, so SSL locks on to the front wall; real diffraction around a
+    10 cm link keeps the direct arrival, and the paper's SSL works from every side.
+    """
+
+    def __init__(self, scene: Scene, speech: np.ndarray, shadowing: bool = False):
+        self.scene, self.speech, self.shadowing = scene, np.asarray(speech, np.float32), shadowing
+
+    def record(self, q) -> Recording:
+        q = np.asarray(q, float)
+        rendered = render(self.scene, {"arm": ArmDevice(tuple(q.tolist()), self.shadowing)}, self.speech)["arm"]
+        return Recording(rendered.mixture, q, rendered.speech, rendered.noise)
+
+
+@dataclasses.dataclass(frozen=True)
+class World:
+    """A simulated room: the acoustic `scene`, the face centre ``[3]`` the camera can see (None: no poster),
+    and the `environment` every motion is checked against (its `talker` is set once the face is found)."""
+
+    scene: Scene
+    face: tuple[float, float, float] | None
+    environment: Environment = Environment()
+
+
+def make_world(talker_doa: float, noise_doa: float, noise_kind: str, snr_db: float, seed: int = 0,
+               talker_distance: float = 1.5, face_height: float = 0.85, noise_distance: float = 2.0,
+               noise_height: float = 0.25, rt60: float = 0.4, size=(5.0, 5.0, 2.75),
+               face_doa: float | None = None) -> World:
+    """The paper's overall-system setting: a talker (face poster on a loudspeaker) and one industrial-noise
+    loudspeaker in a shoebox room, the arm's base at its centre on a 0.75 m table.
+
+    `face_doa` puts the poster elsewhere than the voice (a planted failure: SSL right, no face there).
+    """
+    face = position_from_doa(talker_doa if face_doa is None else face_doa, talker_distance, face_height)
+    mouth = position_from_doa(talker_doa, talker_distance, face_height - MOUTH_BELOW_FACE)
+    noise = NoiseSource(noise_kind, tuple(position_from_doa(noise_doa, noise_distance, noise_height)), seed=seed)
+    scene = Scene(Talker(tuple(map(float, mouth))), (noise,), size=tuple(size), rt60=rt60, snr_db=snr_db, seed=seed)
+    half = np.asarray(size, float) / 2
+    environment = Environment(room_min=(-half[0], -half[1], -0.75), room_max=(half[0], half[1], size[2] - 0.75))
+    return World(scene, tuple(map(float, face)), environment)
+
+
+def simulated_backends(world: World, speech: np.ndarray, q_start, depth_noise=True, seed: int = 0,
+                       shadowing: bool = False):
+    """``(arm, microphones, camera, model)`` for `run_pipeline`: the camera renders the MuJoCo scene
+    (poster at the face, noise loudspeaker box), whose `ArmModel` also serves kinematics and safety."""
+    from armear_jax.arm.scene import build_scene
+    from armear_jax.vision.camera import DepthNoise, SimulatedCamera
+
+    environment = dataclasses.replace(world.environment, talker=world.face)
+    noise = world.scene.noises[0].position if world.scene.noises else None
+    model = build_scene(environment, noise_position=noise)
+    camera = SimulatedCamera(model, noise=DepthNoise() if depth_noise else None, seed=seed)
+    return SimulatedArm(q_start), SimulatedMicrophones(world.scene, speech, shadowing), camera, model
