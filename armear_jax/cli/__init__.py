@@ -15,6 +15,11 @@ SUBCOMMANDS = {
     "look": ("armear_jax.cli.look", "find the talker's face with the simulated wrist camera; print its 3-D position"),
     "fetch-models": ("armear_jax.cli.fetch_models", "put the official face-detection models into the local cache (set-up)"),
     "train": ("training.main", "train the BLSTM mask network (configs paper, small, causal, tiny); resumable"),
+    "deploy": ("hardware.cli.deploy", "plan, check and draw a move of the real Gen3 to a pose file; move only with --execute"),
+    "record": ("hardware.cli.record", "record the 16 mics from the 16SoundsUSB (16 kHz WAV + JSON sidecar with the pose)"),
+    "calibrate": ("hardware.cli.calibrate", "play a chirp, record, write per-mic gain (dB) and delay (samples) as JSON"),
+    "enhance": ("armear_jax.cli.enhance", "MVDR-enhance your own 16-channel recording made at a given pose; write a WAV"),
+    "localize": ("armear_jax.cli.localize", "localise the talker in your own 16-channel recording made at a given pose"),
 }
 
 

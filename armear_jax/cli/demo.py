@@ -201,12 +201,18 @@ def _figures(out: Path, world, result, model, camera) -> None:
     data = mujoco.MjData(model.mj_model)
     option = mujoco.MjvOption()
     option.sitegroup[:] = 1
+    option.geomgroup[3] = 1  # the link capsules
+    view = mujoco.MjvCamera()  # from the side of the base-talker line, the talker on the right
+    view.type = mujoco.mjtCamera.mjCAMERA_FREE
+    toward = np.arctan2(face[1], face[0])
+    view.lookat[:] = [0.6 * np.cos(toward), 0.6 * np.sin(toward), 0.45]
+    view.distance, view.azimuth, view.elevation = 3.2, float(np.rad2deg(toward)) - 90.0, -12.0
     images = []
     with mujoco.Renderer(model.mj_model, 480, 640) as renderer:
         for q in poses.values():
             data.qpos[:] = q
             mujoco.mj_forward(model.mj_model, data)
-            renderer.update_scene(data, camera="overview", scene_option=option)
+            renderer.update_scene(data, camera=view, scene_option=option)
             images.append(renderer.render().copy())
     wrist = None if result.search is None or result.search.image is None else result.search.image
     panels = list(zip(poses, images, strict=True)) + ([("wrist camera at the look pose", wrist)] if wrist is not None else [])

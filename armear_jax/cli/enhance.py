@@ -1,0 +1,107 @@
+"""`armear enhance`: mask-based MVDR on a user's own 16-channel recording.
+
+The paper's enhancement (BLSTM masks per channel, full-utterance speech and noise SCMs, Souden
+MVDR with reference mic 16 or the best by estimated output SNR) of a recording made at the pose
+``--pose``; writes the single-channel output as float WAV at 16 kHz, optionally transcribed by
+Whisper base. The Souden MVDR needs no geometry: the pose is checked and reported with the output.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from armear_jax.cli._pose import (
+    POSE_HELP,
+    describe_input,
+    format_q,
+    load_layout_arg,
+    load_recording,
+    parse_pose,
+)
+
+PROG = "armear enhance"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", type=Path, metavar="IN.wav", help="the multichannel recording (any sample rate)")
+    parser.add_argument("--pose", required=True, help=POSE_HELP)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output WAV (float, 16 kHz; default: IN_enhanced.wav next to the input)")
+    parser.add_argument("--masks", choices=("dnn",), default="dnn",
+                        help="the BLSTM masks (oracle masks need the clean speech, which only `armear demo` has)")
+    parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
+    parser.add_argument("--reference", default=None,
+                        help="MVDR reference mic, 1-based, or 'auto' (default: the layout's last mic, 16 as shipped)")
+    parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
+    parser.add_argument("--transcribe", action="store_true", help="transcribe the output with Whisper base")
+
+
+def _reference(text: str | None, num_mics: int) -> int | str:
+    """0-based channel or "auto" from the 1-based ``--reference`` (None: the last mic, mic 16 of the shipped layout)."""
+    if text is None:
+        return num_mics - 1
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        mic = int(text)
+    except ValueError:
+        mic = None
+    if mic is None or not 1 <= mic <= num_mics:
+        raise ValueError(f"--reference must be a mic 1..{num_mics} or 'auto'; got {text!r}.")
+    return mic - 1
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        q = parse_pose(args.pose)
+        layout = load_layout_arg(args.layout)
+        reference = _reference(args.reference, layout.num_mics)
+        audio = load_recording(args.input, layout.num_mics,
+                               "the shipped layout" if args.layout is None else f"layout {args.layout}")
+    except ValueError as error:
+        print(f"{PROG}: {error}")
+        return 2
+    out = args.out if args.out is not None else args.input.with_name(args.input.stem + "_enhanced.wav")
+    if out.resolve() == args.input.resolve():
+        print(f"{PROG}: --out {out} is the input; expected another file.")
+        return 2
+
+    import jax.numpy as jnp
+    import soundfile as sf
+
+    import armear_jax as aj
+    from armear_jax import pipeline as P
+
+    try:
+        masker = P.dnn_masker(args.weights)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"{PROG}: {error}")
+        return 2
+    print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
+    spectrum = aj.stft(jnp.asarray(audio, jnp.float32))
+    masks = masker(P.Recording(audio, q), spectrum)
+    enhanced, chosen = P.mvdr_enhance(spectrum, masks, reference, audio.shape[-1])
+    enhanced = np.asarray(enhanced, np.float32)
+    if not np.all(np.isfinite(enhanced)):
+        print(f"{PROG}: the MVDR output is not finite (degenerate spatial covariances: are some channels copies of "
+              "each other?); nothing written.")
+        return 1
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sf.write(out, enhanced, aj.SAMPLE_RATE, subtype="FLOAT")
+    how = ("auto, by estimated output SNR" if reference == "auto"
+           else "default: the layout's last mic" if args.reference is None else "given")
+    print(f"reference mic: {chosen + 1} ({how})")
+    print(f"wrote {out} ({enhanced.size / aj.SAMPLE_RATE:.2f} s, float, {aj.SAMPLE_RATE} Hz)")
+    if args.transcribe:
+        from armear_jax.asr import Transcriber
+
+        try:
+            transcriber = Transcriber()
+        except (FileNotFoundError, ImportError, ValueError) as error:
+            print(f"{PROG}: cannot load Whisper: {error}")
+            return 1
+        print(f"transcript: {transcriber.transcribe(enhanced)}")
+    return 0

@@ -1,0 +1,125 @@
+"""`armear enhance` and `armear localize` on a user's own recording (here: one rendered by the library)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import soundfile as sf
+from scipy.signal import resample_poly
+
+TALKER_DOA = 60.0
+
+
+def _armear(*args, **kwargs):
+    env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
+    return subprocess.run([sys.executable, "-m", "armear_jax.cli", *map(str, args)], check=False, capture_output=True,
+                          text=True, env=env, timeout=300, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A 16-channel scene rendered once: talker at 60 deg, drill noise at 250 deg, the arm at Stat. 1.
+
+    0 dB on sub-array A: at 10 dB mic 16 already reads ~11 dB SI-SDR, above what the MVDR reaches on this
+    2.2 s, RT60 0.4 s clip even with oracle masks (~7.4 dB), so "enhancement improves" needs a noisy input.
+    """
+    from armear_jax import arm, datasets
+    from armear_jax import simulation as S
+
+    speech = datasets.embedded_speech("test")[0].load()
+    world = S.make_world(talker_doa=TALKER_DOA, noise_doa=250.0, noise_kind="drill", snr_db=0.0, seed=0)
+    mics = S.SimulatedMicrophones(world.scene, speech)
+    rec = mics.record(arm.named_pose("stat_1"))
+    root = tmp_path_factory.mktemp("user_data")
+    audio = np.asarray(rec.audio, np.float32)
+    sf.write(root / "in16.wav", audio.T, 16000, subtype="FLOAT")
+    sf.write(root / "in48.wav", resample_poly(audio, 3, 1, axis=-1).astype(np.float32).T, 48000, subtype="FLOAT")
+    sf.write(root / "stereo.wav", audio[:2].T, 16000, subtype="FLOAT")
+    (root / "pose.json").write_text(json.dumps({"q_deg": [0, 15, 180, -130, 0, 55, 90]}))
+    return root, audio, np.asarray(rec.speech, np.float32)
+
+
+def test_localize_finds_the_talker(recording, tmp_path):
+    import armear_jax as aj
+
+    root, audio, _ = recording
+    result = _armear("localize", root / "in16.wav", "--pose", root / "pose.json", "--subarrays", "A,B",
+                     "--alpha", "0.1", "--out", tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / "localize.json").read_text())
+    error = abs((report["azimuth_deg"] - TALKER_DOA + 180) % 360 - 180)
+    print(f"localize: {report['azimuth_deg']:.1f} deg, error {error:.1f} deg")
+    assert error < 15.0
+    assert f"azimuth: {report['azimuth_deg']:.1f} deg" in result.stdout
+    assert len(report["frame_azimuths_deg"]) == aj.num_frames(audio.shape[1])
+    np.testing.assert_allclose(report["pose"]["q_deg"], [0, 15, 180, -130, 0, 55, 90], atol=1e-6)
+    assert (tmp_path / "srp_map.png").stat().st_size > 10_000
+
+
+def test_enhance_improves_si_sdr_and_resamples(recording, tmp_path):
+    import armear_jax as aj
+
+    root, audio, speech = recording
+    out = tmp_path / "enhanced.wav"
+    result = _armear("enhance", root / "in48.wav", "--pose=0,15,180,-130,0,55,90", "--out", out, "--masks", "dnn",
+                     "--reference", "16", "--transcribe")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "reference mic: 16" in result.stdout and "resampled to 16000 Hz" in result.stdout
+    transcript = [line for line in result.stdout.splitlines() if line.startswith("transcript:")]
+    assert transcript and len(transcript[0].split()) > 2, result.stdout
+    enhanced, rate = sf.read(out, dtype="float32")
+    info = sf.info(str(out))
+    assert rate == 16000 and info.subtype == "FLOAT" and enhanced.ndim == 1
+    assert enhanced.shape[0] == audio.shape[1]
+    before = float(aj.si_sdr(audio[15].astype(np.float32), speech[15].astype(np.float32)))
+    after = float(aj.si_sdr(enhanced.astype(np.float32), speech[15].astype(np.float32)))
+    print(f"enhance: SI-SDR mic 16 {before:.2f} dB -> MVDR {after:.2f} dB; {transcript[0]}")
+    assert after > before + 2.0
+
+
+@pytest.mark.parametrize("command", ["enhance", "localize"])
+@pytest.mark.parametrize("case, expected", [
+    ("stereo", "has 2 channels; expected 16"),
+    ("six_angles", "pose '0,15,180,-130,0,55' has 6 numbers; expected 7 comma-separated joint angles"),
+    ("unknown_name", "unknown pose 'nowhere'; expected a named pose (face_detection, home"),
+])
+def test_bad_inputs_exit_2_naming_what_came_and_what_was_expected(recording, tmp_path, command, case, expected):
+    root = recording[0]
+    wav = root / ("stereo.wav" if case == "stereo" else "in16.wav")
+    pose = {"stereo": "stat_1", "six_angles": "0,15,180,-130,0,55", "unknown_name": "nowhere"}[case]
+    out = tmp_path / ("out.wav" if command == "enhance" else "out")
+    result = _armear(command, wav, "--pose", pose, "--out", out)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"armear {command}: " in result.stdout and expected in result.stdout, result.stdout
+    assert not out.exists()
+
+
+def test_pose_parser_forms_and_errors(tmp_path):
+    from armear_jax.arm import named_pose
+    from armear_jax.cli._pose import parse_pose
+
+    home = named_pose("home")
+    np.testing.assert_allclose(parse_pose("home"), home)
+    np.testing.assert_allclose(parse_pose(" 0, 15, 180, -130, 0, 55, 90 "), home, atol=1e-12)
+    (tmp_path / "rad.json").write_text(json.dumps({"q_rad": home.tolist()}))
+    np.testing.assert_allclose(parse_pose(str(tmp_path / "rad.json")), home)
+    cases = {
+        "both.json": ({"q_deg": [0] * 7, "q_rad": [0] * 7}, "has both \"q_deg\" and \"q_rad\"; expected exactly one"),
+        "short.json": ({"q_deg": [0] * 6}, "\"q_deg\" has 6 numbers; expected 7"),
+        "other.json": ({"angles": [0] * 7}, "has keys 'angles'; expected exactly one of \"q_deg\""),
+        "text.json": ({"q_deg": "0,15"}, "\"q_deg\" must be a list of 7 numbers; got '0,15'"),
+    }
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_text(json.dumps(data))
+        with pytest.raises(ValueError) as info:
+            parse_pose(str(tmp_path / name))
+        assert message in str(info.value), str(info.value)
+    for text, message in [("0,15,x,-130,0,55,90", "'x' is not a number"),
+                          ("0,200,180,-130,0,55,90", "joint 2 at 200.0 deg is outside its limits"),
+                          (str(tmp_path / "missing.json"), "does not exist")]:
+        with pytest.raises(ValueError) as info:
+            parse_pose(text)
+        assert message in str(info.value), str(info.value)
