@@ -1,0 +1,282 @@
+"""Beyond the paper: score an arm pose by its predicted MVDR output SINR and optimise it by gradient.
+
+joint angles ``q [7]`` → mic positions (MJX forward kinematics, `arm.mic_positions`) → transfer
+functions ``[F, C]`` of the talker and each noise source (`room.transfer_function`, image sources)
+→ oracle SCMs ``Φ_XX = s(f) h hᴴ``, ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + ε(f) I`` → the MVDR's
+narrow-band output SINR. ``ε`` is the noises' late reverberation, taken as spatially white (Sabine's
+diffuse power ``16π/R`` per unit source power, room constant ``R = S ᾱ / (1 - ᾱ)``, in the units where
+the direct path at 1 m has power 1), plus a sensor floor; white rather than sinc-coherent keeps each
+bin a K x K solve (Woodbury), which makes the proxy optimistic at low frequencies for close mics. For a rank-1 speech SCM the Souden MVDR at any reference reaches
+``SINR(f) = s(f) hᴴ Φ_BB⁻¹ h``; the score is its speech-weighted mean in dB,
+``Σ_f w_f 10 log10 SINR(f)`` with ``w_f ∝ s(f)`` (the talker's long-term spectrum at the reference).
+The sensor floor ε is a fixed share of the noise power on sub-array A, which sits on the base and
+does not move, so a pose cannot "win" by leaving the noise behind at every mic.
+
+`optimise_pose` runs Adam on ``-score + penalties`` from several starts at once (`jax.vmap`):
+joint limits by reparametrisation (``q = mid + half tanh z``), squared-hinge penalties on the
+`arm.clearances` (self-collision, table, walls, floor, stand-off to the face, workspace) and,
+optionally, on the face leaving the wrist camera's view. The best start whose final pose passes
+`arm.check_pose` is returned; never an unsafe pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
+from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
+from armear_jax.numerics import solve_hermitian_pd
+from armear_jax.room.propagation import transfer_function
+from armear_jax.room.shoebox import Room
+from armear_jax.stft import SAMPLE_RATE
+
+__all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "OptimiseConfig", "OptimisedPose",
+           "optimise_pose", "SCORE_FREQUENCIES"]
+
+SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
+
+
+class PoseScene(eqx.Module):
+    """What a pose is scored against (base frame, metres).
+
+    Attributes:
+      room: the `Room`.
+      talker: ``[3]`` the talker's mouth; noises ``[K, 3]`` the noise sources.
+      speech_psd: ``[F]`` the talker's power per bin; noise_psd ``[K, F]`` each noise's, both at the
+        sources and scaled so that the paper's SNR holds on sub-array A.
+      floor: ``[F]`` spatially white noise power per mic and bin: the noises' late reverberation plus sensor noise.
+      freqs: the bins (Hz), a concrete tuple; order: image-source order.
+    """
+
+    room: Room
+    talker: jax.Array
+    noises: jax.Array
+    speech_psd: jax.Array
+    noise_psd: jax.Array
+    floor: jax.Array
+    freqs: tuple[float, ...] = eqx.field(static=True)
+    order: int = eqx.field(static=True)
+
+
+def _band_power(signal: np.ndarray, freqs, sample_rate: float) -> np.ndarray:
+    from scipy.signal import welch
+
+    f, p = welch(np.asarray(signal, np.float64), sample_rate, nperseg=512)
+    return np.interp(np.asarray(freqs), f, p)
+
+
+def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES, order: int = 2,
+               floor_db: float = -30.0, sample_rate: float = SAMPLE_RATE) -> PoseScene:
+    """A `PoseScene` from a `room.Scene` (talker, point noise sources, SNR on sub-array A).
+
+    `speech` ``[N]`` gives the talker's spectrum (default: the shipped test utterances); each noise's
+    comes from its `industrial_noise`. The noise level follows the paper's rule at sub-array A (on
+    the base, so the same for every pose); the sensor floor is `floor_db` below that noise power.
+    Noise only as a `NoiseSource` with a position (a diffuse source is refused).
+    """
+    from armear_jax.arm.kinematics import build_arm, mic_positions
+    from armear_jax.arm.poses import named_pose
+    from armear_jax.room.industrial import industrial_noise
+
+    if any(n.position is None for n in scene.noises):
+        raise ValueError("`pose_scene` scores point noise sources; a diffuse NoiseSource (position None) is not "
+                         "supported yet.")
+    if speech is None:
+        from armear_jax.datasets import embedded_speech
+
+        speech = np.concatenate([u.load() for u in embedded_speech("test")[:10]])
+    room = scene.room()
+    talker = jnp.asarray(scene.talker.position, jnp.float32)
+    noises = jnp.asarray([n.position for n in scene.noises], jnp.float32).reshape(-1, 3)
+    speech_psd = _band_power(speech, freqs, sample_rate)
+    noise_psd = np.stack([_band_power(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate), freqs,
+                                      sample_rate) for n in scene.noises])
+    array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
+    h = np.asarray(transfer_function(room, talker, array_a, freqs, order))  # [F, 4]
+    g = np.stack([np.asarray(transfer_function(room, p, array_a, freqs, order)) for p in noises])  # [K, F, 4]
+    speech_power = float(np.sum(speech_psd[:, None] * np.abs(h) ** 2))
+    noise_power = float(np.sum(noise_psd[:, :, None] * np.abs(g) ** 2))
+    noise_psd = noise_psd * speech_power / noise_power / 10 ** (scene.snr_db / 10)
+    sensor = np.sum(noise_psd[:, :, None] * np.abs(g) ** 2, axis=(0, 2)) / 4 * 10 ** (floor_db / 10)
+    floor = sensor + np.sum(noise_psd, axis=0) * _diffuse_power(room)
+    return PoseScene(room, talker, noises, jnp.asarray(speech_psd, jnp.float32), jnp.asarray(noise_psd, jnp.float32),
+                     jnp.asarray(floor, jnp.float32), tuple(float(f) for f in freqs), int(order))
+
+
+def _diffuse_power(room: Room) -> float:
+    """Sabine's reverberant power ``16π / R`` per unit source power (direct path at 1 m = 1)."""
+    areas = np.asarray(room.wall_areas, float)
+    alpha = np.asarray(room.absorption, float).reshape(6, -1).mean(axis=1)
+    mean = float(np.sum(areas * alpha) / np.sum(areas))
+    return float(16 * np.pi * (1 - mean) / (np.sum(areas) * mean))
+
+
+def _sinr(scene: PoseScene, mics: jax.Array) -> jax.Array:
+    """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]``.
+
+    ``Φ_BB = ε I + G D Gᴴ`` (G ``[C, K]`` noise transfer functions, D their powers), so by Woodbury
+    ``hᴴ Φ_BB⁻¹ h = (|h|² - uᴴ (ε D⁻¹ + GᴴG)⁻¹ u) / ε`` with ``u = Gᴴ h``: a K x K solve per bin.
+    """
+    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order)  # [F, C]
+    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order))(scene.noises)  # [K, F, C]
+    g = jnp.swapaxes(g, 0, 1)  # [F, K, C]
+    floor = scene.floor.astype(h.real.dtype)  # [F]
+    u = jnp.einsum("fkc,fc->fk", jnp.conj(g), h)[..., None]  # [F, K, 1]
+    gram = jnp.einsum("fkc,fjc->fkj", jnp.conj(g), g)  # [F, K, K]
+    ratio = floor[:, None, None] / scene.noise_psd.T.astype(floor.dtype)[:, :, None]  # ε D⁻¹ on the diagonal
+    inner = gram + (jnp.eye(g.shape[1], dtype=floor.dtype)[None] * ratio).astype(gram.dtype)
+    correction = jnp.real(jnp.sum(jnp.conj(u) * solve_hermitian_pd(inner, u), axis=(-2, -1)))  # [F]
+    energy = jnp.sum(jnp.real(h) ** 2 + jnp.imag(h) ** 2, axis=-1)
+    return scene.speech_psd.astype(floor.dtype) * jnp.maximum(energy - correction, 0.0) / floor
+
+
+def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene) -> jax.Array:
+    """Speech-weighted mean narrow-band MVDR output SINR in dB for joint angles `q` ``[7]``; differentiable."""
+    mics = forward_kinematics(arm, q).mic_positions
+    sinr = _sinr(scene, mics.astype(scene.talker.dtype))
+    weights = scene.speech_psd / jnp.sum(scene.speech_psd)
+    return jnp.sum(weights * 10.0 * jnp.log10(sinr + 1e-12))
+
+
+def score_poses(arm: ArmModel, qs: jax.Array, scene: PoseScene) -> jax.Array:
+    """`score_pose` of a batch ``[S, 7] -> [S]`` (vmapped, jitted)."""
+    return _score_batch(arm, jnp.asarray(qs, arm.chain.body_pos.dtype), scene)
+
+
+@functools.partial(jax.jit, static_argnames=())
+def _score_batch(arm, qs, scene):
+    return jax.vmap(lambda q: score_pose(arm, q, scene))(qs)
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimiseConfig:
+    """Multi-start Adam on ``-score + penalty_weight Σ hinge²`` (penalties in metres or radians).
+
+    Attributes:
+      starts: number of starts (the given ones first, then random poses within the limits).
+      steps: Adam steps; learning_rate: on the unconstrained angles.
+      penalty_weight: on squared clearance violations (m², rad²), against a score in dB.
+      slack: extra clearance the penalties ask for beyond `Margins`, so the final check passes.
+      face_in_view_deg: if set, the face must stay within this angle of the wrist camera's axis.
+      seed: random starts.
+    """
+
+    starts: int = 16
+    steps: int = 200
+    learning_rate: float = 0.05
+    penalty_weight: float = 3e4
+    slack: float = 0.02
+    face_in_view_deg: float | None = None
+    seed: int = 0
+
+
+class OptimisedPose(NamedTuple):
+    """`q` ``[7]`` (None if no start ended safe), its `score` (dB), the `start` index, every start's final
+    score and safety, the `trace` ``[steps, S]`` of scores, and the winner's `report`."""
+
+    q: np.ndarray | None
+    score: float
+    start: int
+    final_scores: np.ndarray
+    safe: np.ndarray
+    trace: np.ndarray
+    report: SafetyReport | None
+
+
+def _bounds(margin: float):
+    lower, upper = joint_limits()
+    limited = np.isfinite(lower)
+    lower, upper = np.where(limited, lower, -1.0), np.where(limited, upper, 1.0)
+    mid = np.where(limited, (lower + upper) / 2, 0.0)
+    half = np.where(limited, (upper - lower) / 2 - margin, 1.0)
+    return jnp.asarray(limited), jnp.asarray(mid, jnp.float32), jnp.asarray(half, jnp.float32)
+
+
+def _to_q(z, limited, mid, half):
+    return jnp.where(limited, mid + half * jnp.tanh(z), z)
+
+
+def _to_z(q, limited, mid, half):
+    return jnp.where(limited, jnp.arctanh(jnp.clip((q - mid) / half, -0.999, 0.999)), q)
+
+
+def _penalty(arm, q, environment: Environment, margins: Margins, slack: float, face_cos: float | None):
+    values = clearances(arm, q, environment)
+    required = {"self": margins.self_collision, "table": margins.table, "walls": margins.walls,
+                "standoff": margins.standoff, "workspace": 0.0}
+    total = 0.0
+    for kind, need in required.items():
+        if kind in values:
+            total = total + jnp.sum(jax.nn.relu(need + slack - values[kind]) ** 2)
+    if face_cos is not None and environment.talker is not None:
+        frames = forward_kinematics(arm, q)
+        toward = jnp.asarray(environment.talker, q.dtype) - frames.color_position
+        cosine = jnp.dot(frames.color_rotation[:, 2], toward) / jnp.linalg.norm(toward)
+        total = total + jax.nn.relu(face_cos - cosine) ** 2
+    return total
+
+
+def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, initial=None,
+                  margins: Margins = Margins(), config: OptimiseConfig = OptimiseConfig()) -> OptimisedPose:
+    """Maximise `score_pose` from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose) plus random ones.
+
+    `environment.talker` should be the face (the stand-off is kept from it). Returns the best start
+    that passes `check_pose`; `q` is None when none does (then nothing may be deployed).
+    """
+    limited, mid, half = _bounds(margins.joint + config.slack)
+    initial = np.zeros((0, 7)) if initial is None else np.atleast_2d(np.asarray(initial, float))
+    if initial.shape[1:] != (7,):
+        raise ValueError(f"`initial` must be [S, 7] joint angles; got shape {initial.shape}.")
+    extra = max(config.starts - initial.shape[0], 0)
+    lower, upper = joint_limits()
+    random = np.random.default_rng(config.seed).uniform(np.where(np.isfinite(lower), lower, -np.pi),
+                                                         np.where(np.isfinite(upper), upper, np.pi), (extra, 7))
+    starts = jnp.asarray(np.concatenate([initial, random])[: max(config.starts, initial.shape[0])], jnp.float32)
+    face_cos = None if config.face_in_view_deg is None else float(np.cos(np.deg2rad(config.face_in_view_deg)))
+    z0 = jax.vmap(lambda q: _to_z(q, limited, mid, half))(starts)
+    with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 step counts
+        zs, trace = _run_adam(arm, scene, environment, margins, config.slack, face_cos, config.learning_rate,
+                              config.penalty_weight, config.steps, z0, limited, mid, half)
+    qs = np.asarray(jax.vmap(lambda z: _to_q(z, limited, mid, half))(zs), float)
+    final = np.asarray(score_poses(arm, qs, scene))
+    reports = [check_pose(arm, q, environment, margins) for q in qs]
+    safe = np.array([r.ok for r in reports])
+    trace = np.asarray(trace)
+    if not safe.any():
+        return OptimisedPose(None, float("nan"), -1, final, safe, trace, None)
+    best = int(np.argmax(np.where(safe, final, -np.inf)))
+    return OptimisedPose(qs[best], float(final[best]), best, final, safe, trace, reports[best])
+
+
+@functools.partial(jax.jit, static_argnames=("environment", "margins", "slack", "face_cos", "learning_rate",
+                                             "penalty_weight", "steps"))
+def _run_adam(arm, scene, environment, margins, slack, face_cos, learning_rate, penalty_weight, steps, z0,
+              limited, mid, half):
+    optimiser = optax.adam(learning_rate)
+
+    def loss(z):
+        q = _to_q(z, limited, mid, half)
+        score = score_pose(arm, q, scene)
+        return -score + penalty_weight * _penalty(arm, q, environment, margins, slack, face_cos), score
+
+    def one_start(z):
+        def step(carry, _):
+            z, state = carry
+            (_, score), grad = jax.value_and_grad(loss, has_aux=True)(z)
+            grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
+            updates, state = optimiser.update(grad, state, z)
+            return (optax.apply_updates(z, updates), state), score
+
+        (z, _), scores = jax.lax.scan(step, (z, optimiser.init(z)), None, length=steps)
+        return z, scores
+
+    zs, traces = jax.vmap(one_start)(z0)
+    return zs, traces.T

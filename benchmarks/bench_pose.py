@@ -1,0 +1,85 @@
+"""Benchmark pose optimisation: gradient (ours) against a gradient-free user's peer, in one run.
+
+    python -m benchmarks.bench_pose
+
+Scene: the paper's overall setting (talker 1.5 m at 60°, drill noise 2 m at 250°, 0 dB on sub-array A).
+Ours: `optimise_pose`, 16 starts x 200 Adam steps through MJX kinematics and the room model with
+`jax.grad`, vmapped (compile time apart). Peer: SciPy's L-BFGS-B on the same jitted score with
+finite-difference gradients and the same penalties, one start at a time (what a user without
+autodiff would run), from the same 16 starts. Prints time, best safe score, and the ratio.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from benchmarks.bench_core import machine
+
+
+def main() -> None:
+    import jax
+    import jax.numpy as jnp
+    from scipy.optimize import minimize
+
+    from armear_jax import arm as A
+    from armear_jax import pose_optimisation as O
+    from armear_jax import simulation as S
+
+    print(f"machine: {machine()}", flush=True)
+    world = S.make_world(60.0, 250.0, "drill", 0.0)
+    scene = O.pose_scene(world.scene)
+    model = A.build_arm()
+    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                room_max=world.environment.room_max)
+    look = A.named_pose("face_detection").copy()
+    look[0] = -np.deg2rad(60.0)
+    paper = A.listening_pose(model, np.asarray(world.face), look, environment).q
+    config = O.OptimiseConfig(starts=16, steps=200)
+    start = time.perf_counter()
+    O.optimise_pose(model, scene, environment, paper[None], config=config)
+    compile_s = time.perf_counter() - start
+    runs = []
+    for _ in range(3):
+        start = time.perf_counter()
+        result = O.optimise_pose(model, scene, environment, paper[None], config=config)
+        runs.append(time.perf_counter() - start)
+    ours = float(np.median(runs))
+    paper_score = float(O.score_pose(model, jnp.asarray(paper, jnp.float32), scene))
+
+    margins = A.Margins()
+    penalty = jax.jit(lambda q: O._penalty(model, q, environment, margins, config.slack, None))
+    score = jax.jit(lambda q: O.score_pose(model, q, scene))
+    lower, upper = A.joint_limits()
+    bounds = [(lo + 0.04, hi - 0.04) if np.isfinite(lo) else (None, None) for lo, hi in zip(lower, upper)]
+    objective = lambda q: float(-score(jnp.asarray(q, jnp.float32)) + config.penalty_weight  # noqa: E731
+                                * penalty(jnp.asarray(q, jnp.float32)))
+    rng = np.random.default_rng(config.seed)
+    starts = np.concatenate([paper[None], rng.uniform(np.where(np.isfinite(lower), lower, -np.pi),
+                                                      np.where(np.isfinite(upper), upper, np.pi), (15, 7))])
+    objective(starts[0])
+    start = time.perf_counter()
+    best = -np.inf
+    evaluations = 0
+    for q0 in starts:
+        q0 = np.clip(q0, [b[0] if b[0] is not None else -np.inf for b in bounds],
+                     [b[1] if b[1] is not None else np.inf for b in bounds])
+        found = minimize(objective, q0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 200})
+        evaluations += found.nfev
+        if A.check_pose(model, found.x, environment).ok:
+            best = max(best, float(score(jnp.asarray(found.x, jnp.float32))))
+    peer = time.perf_counter() - start
+    print()
+    print("| method | time | best safe score | function evaluations |")
+    print("|---|---|---|---|")
+    print(f"| the paper's IK pose (heuristic) | - | {paper_score:.2f} dB | - |")
+    print(f"| ours: optimise_pose, 16 starts x 200 Adam steps, jax.grad + vmap | {ours:.2f} s (compile "
+          f"{compile_s - ours:.1f} s) | {result.score:.2f} dB | {16 * 200} gradients |")
+    print(f"| peer: SciPy L-BFGS-B, finite differences, 16 starts in a loop | {peer:.2f} s | {best:.2f} dB | "
+          f"{evaluations} |")
+    print(f"\nratio (peer time / ours): {peer / ours:.1f}x; target: ours within 5 s on the 2-core CPU after compilation")
+
+
+if __name__ == "__main__":
+    main()

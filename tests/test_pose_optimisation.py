@@ -1,0 +1,102 @@
+"""Pose scoring through MJX kinematics and the room model, and the safe multi-start optimiser (issue 8)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from armear_jax import arm as A
+from armear_jax import pose_optimisation as O
+from armear_jax import simulation as S
+
+
+@pytest.fixture(scope="module")
+def setting():
+    world = S.make_world(talker_doa=60.0, noise_doa=250.0, noise_kind="drill", snr_db=0.0)
+    model = A.build_arm()
+    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                room_max=world.environment.room_max)
+    return world, O.pose_scene(world.scene), model, environment
+
+
+def _look(face):
+    q = A.named_pose("face_detection").copy()
+    q[0] = -np.arctan2(face[1], face[0])
+    return q
+
+
+def test_gradient_through_the_whole_chain_matches_finite_differences(setting):
+    world, scene, _, _ = setting
+    model = A.build_arm(dtype=jnp.float64)
+    scene64 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+                                     scene)
+    q = jnp.asarray(A.named_pose("home") + np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.15, 0.05]))
+    grad = jax.grad(lambda q: O.score_pose(model, q, scene64))(q)
+    assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.linalg.norm(grad)) > 1e-3
+    for i in range(7):
+        e = jnp.zeros(7).at[i].set(1e-5)
+        fd = (O.score_pose(model, q + e, scene64) - O.score_pose(model, q - e, scene64)) / 2e-5
+        np.testing.assert_allclose(float(grad[i]), float(fd), rtol=2e-3, atol=2e-4)
+
+
+def test_batched_scoring_equals_a_loop(setting):
+    _, scene, model, _ = setting
+    qs = np.stack([A.named_pose(n) for n in ("home", "vertical", "retract", "face_detection")])
+    batched = np.asarray(O.score_poses(model, qs, scene))
+    loop = [float(O.score_pose(model, jnp.asarray(q, jnp.float32), scene)) for q in qs]
+    np.testing.assert_allclose(batched, loop, rtol=1e-5)
+    assert np.all(np.isfinite(batched)) and len(set(np.round(batched, 3))) == 4
+
+
+def test_free_field_moving_sub_array_d_closer_raises_the_predicted_sinr():
+    world = S.make_world(talker_doa=30.0, noise_doa=200.0, noise_kind="engine", snr_db=0.0, rt60=0.05)
+    scene = O.pose_scene(world.scene, order=0)  # direct paths only; the late field of an almost anechoic room
+    model = A.build_arm()
+    face = np.asarray(world.face)
+    scores = []
+    for reach in (0.6, 0.75, 0.9):  # the end effector ever nearer the face along the shoulder-face line
+        plan = A.listening_pose(model, face, _look(face), spec=A.ListeningSpec(reach=reach))
+        assert plan.status == "ok", plan.reason
+        scores.append(float(O.score_pose(model, jnp.asarray(plan.q, jnp.float32), scene)))
+    assert scores[0] < scores[1] < scores[2], scores
+
+
+def test_optimised_pose_is_safe_and_at_least_as_good_as_the_paper_pose(setting):
+    world, scene, model, environment = setting
+    face = np.asarray(world.face)
+    paper = A.listening_pose(model, face, _look(face), environment)
+    result = O.optimise_pose(model, scene, environment, paper.q[None], config=O.OptimiseConfig(starts=6, steps=120))
+    assert result.q is not None and A.check_pose(model, result.q, environment).ok
+    paper_score = float(O.score_pose(model, jnp.asarray(paper.q, jnp.float32), scene))
+    assert result.score >= paper_score - 1e-3
+    assert result.trace.shape == (120, 6) and np.all(np.isfinite(result.trace))
+    assert result.trace[-1, 0] >= result.trace[0, 0] - 0.5  # the paper's start does not get worse
+    with pytest.raises(ValueError, match=r"\[S, 7\]"):
+        O.optimise_pose(model, scene, environment, np.zeros((2, 6)))
+
+
+@pytest.mark.parametrize("case", ["talker very close", "noise behind the arm", "unreachable talker"])
+def test_the_optimiser_never_returns_an_unsafe_pose(case):
+    face = {"talker very close": (0.45, 0.1, 0.5), "noise behind the arm": (1.3, 0.4, 0.85),
+            "unreachable talker": (2.3, -1.9, 0.85)}[case]
+    noise_doa = 180.0 + np.rad2deg(np.arctan2(face[1], face[0])) if case == "noise behind the arm" else 120.0
+    world = S.make_world(talker_doa=float(np.rad2deg(np.arctan2(face[1], face[0]))), noise_doa=float(noise_doa),
+                         noise_kind="vacuum_pump", snr_db=0.0,
+                         talker_distance=float(np.hypot(face[0], face[1])), face_height=face[2], noise_distance=1.0)
+    model = A.build_arm()
+    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                room_max=world.environment.room_max)
+    result = O.optimise_pose(model, O.pose_scene(world.scene), environment,
+                             config=O.OptimiseConfig(starts=4, steps=60, seed=1))
+    assert result.q is None or A.check_pose(model, result.q, environment).ok
+    assert result.safe.shape == (4,)
+    for q, ok in zip(np.asarray(result.final_scores), result.safe):
+        assert np.isfinite(q) or not ok
+
+
+def test_pose_scene_refuses_a_diffuse_noise():
+    from armear_jax import room as R
+
+    scene = R.Scene(R.Talker((1.0, 0.0, 0.8)), (R.NoiseSource("drill"),))
+    with pytest.raises(ValueError, match="diffuse"):
+        O.pose_scene(scene)
