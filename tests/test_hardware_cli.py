@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from hardware.cli import deploy, load_pose_file
+from armear_jax.arm.poses import load_pose_file
+from hardware.cli import deploy
 from tests.fake_kortex import FakeRobot
 
 

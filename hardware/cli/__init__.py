@@ -14,48 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["load_pose_file", "resolve_pose", "add_connection_arguments", "add_recorder_arguments",
+__all__ = ["resolve_pose", "add_connection_arguments", "add_recorder_arguments",
            "recorder_config", "parse_channel_map"]
 
 IP_ENV = "ARMEAR_KORTEX_IP"
 
 
-def load_pose_file(path) -> np.ndarray:
-    """Joint angles ``[7]`` rad from a pose JSON ``{"q_deg": [7 numbers], "q_rad": [7] (optional)}``;
-    when both are given they must agree (to 0.01 deg, modulo 360)."""
-    path = Path(path)
-    try:
-        entry = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"cannot read pose file {str(path)!r}: {error}") from error
-    if not isinstance(entry, dict) or ("q_deg" not in entry and "q_rad" not in entry):
-        raise ValueError(f"pose file {str(path)!r} must be a JSON object with \"q_deg\": [7 numbers] "
-                         "(and optionally \"q_rad\").")
-    values = {key: _seven(entry[key], key, path) for key in ("q_deg", "q_rad") if key in entry}
-    if "q_deg" not in values:
-        return values["q_rad"]
-    q = np.deg2rad(values["q_deg"])
-    if "q_rad" in values:
-        off = np.abs(np.mod(np.rad2deg(values["q_rad"]) - values["q_deg"] + 180.0, 360.0) - 180.0)
-        if np.max(off) > 0.01:
-            raise ValueError(f"pose file {str(path)!r}: q_deg and q_rad disagree by {np.max(off):.3f} deg at joint "
-                             f"{int(np.argmax(off)) + 1}.")
-    return q
-
-
-def _seven(value, key: str, path: Path) -> np.ndarray:
-    try:
-        q = np.asarray(value, float)
-    except (TypeError, ValueError):
-        q = np.zeros(0)
-    if q.shape != (7,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"pose file {str(path)!r}: {key!r} must be 7 finite numbers; got {value!r}.")
-    return q
-
-
 def resolve_pose(text: str) -> np.ndarray:
     """A named pose (home, retract, ...) or a pose-file path -> ``[7]`` rad."""
-    from armear_jax.arm.poses import named_pose, named_poses
+    from armear_jax.arm.poses import load_pose_file, named_pose, named_poses
 
     if text in named_poses():
         return named_pose(text)

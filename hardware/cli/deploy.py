@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.cli import add_connection_arguments, load_pose_file, resolve_pose
+from armear_jax.arm.poses import load_pose_file
+from hardware.cli import add_connection_arguments, resolve_pose
 
 CONFIRM_WORD = "MOVE"
 
