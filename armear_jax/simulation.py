@@ -16,7 +16,8 @@ from armear_jax.pipeline import Recording
 from armear_jax.room.fields import position_from_doa
 from armear_jax.room.scenes import ArmDevice, NoiseSource, Scene, Talker, render
 
-__all__ = ["MOUTH_BELOW_FACE", "SimulatedArm", "SimulatedMicrophones", "World", "make_world", "simulated_backends"]
+__all__ = ["MOUTH_BELOW_FACE", "SimulatedArm", "SimulatedMicrophones", "World", "make_world", "world_from_positions",
+           "simulated_backends"]
 
 MOUTH_BELOW_FACE = 0.05  # m: the loudspeaker's centre under the face poster's centre (arm.scene's talker_mouth site)
 
@@ -85,7 +86,17 @@ def make_world(talker_doa: float, noise_doa: float, noise_kind: str, snr_db: flo
     face = position_from_doa(talker_doa if face_doa is None else face_doa, talker_distance, face_height)
     mouth = position_from_doa(talker_doa, talker_distance, face_height - MOUTH_BELOW_FACE)
     noise = NoiseSource(noise_kind, tuple(position_from_doa(noise_doa, noise_distance, noise_height)), seed=seed)
-    scene = Scene(Talker(tuple(map(float, mouth))), (noise,), size=tuple(size), rt60=rt60, snr_db=snr_db, seed=seed)
+    return world_from_positions(face, [noise], snr_db, seed, rt60, size, mouth=mouth)
+
+
+def world_from_positions(face, noises, snr_db: float, seed: int = 0, rt60: float = 0.4, size=(5.0, 5.0, 2.75),
+                         mouth=None) -> World:
+    """A `World` from a face centre ``[3]`` (the mouth `MOUTH_BELOW_FACE` under it unless given) and
+    `NoiseSource`s, in a `size` shoebox with the base at the centre of its floor plan on a 0.75 m table."""
+    face = np.asarray(face, float)
+    mouth = face - np.array([0.0, 0.0, MOUTH_BELOW_FACE]) if mouth is None else np.asarray(mouth, float)
+    scene = Scene(Talker(tuple(map(float, mouth))), tuple(noises), size=tuple(size), rt60=rt60, snr_db=snr_db,
+                  seed=seed)
     half = np.asarray(size, float) / 2
     environment = Environment(room_min=(-half[0], -half[1], -0.75), room_max=(half[0], half[1], size[2] - 0.75))
     return World(scene, tuple(map(float, face)), environment)

@@ -100,3 +100,41 @@ def test_pose_scene_refuses_a_diffuse_noise():
     scene = R.Scene(R.Talker((1.0, 0.0, 0.8)), (R.NoiseSource("drill"),))
     with pytest.raises(ValueError, match="diffuse"):
         O.pose_scene(scene)
+
+
+def test_pose_files_round_trip_and_refuse_bad_content(tmp_path):
+    q = A.named_pose("home")
+    path = A.save_pose_file(tmp_path / "p.json", q, score_db=1.5)
+    np.testing.assert_allclose(A.load_pose_file(path), q, atol=1e-9)
+    (tmp_path / "bad.json").write_text('{"q_deg": [0, 1, 2], "note": "short"}')
+    with pytest.raises(ValueError, match="7 finite numbers"):
+        A.load_pose_file(tmp_path / "bad.json")
+    (tmp_path / "clash.json").write_text('{"q_deg": [0, 0, 0, 0, 0, 0, 0], "q_rad": [0.1, 0, 0, 0, 0, 0, 0]}')
+    with pytest.raises(ValueError, match="disagree"):
+        A.load_pose_file(tmp_path / "clash.json")
+    with pytest.raises(ValueError, match="7 finite joint angles"):
+        A.save_pose_file(tmp_path / "nan.json", np.full(7, np.nan))
+
+
+def test_optimise_pose_and_score_pose_commands(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
+    scene = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
+    out = tmp_path / "pose.json"
+    run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *scene, "--starts", "4",
+                          "--steps", "40", "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "paper's IK pose: ok" in run.stdout and out.with_suffix(".png").stat().st_size > 10_000
+    q = A.load_pose_file(out)
+    environment = A.Environment(talker=(0.75, 1.3, 0.85))
+    assert A.check_pose(A.build_arm(), q, environment).ok
+    score = subprocess.run([sys.executable, "-m", "armear_jax.cli", "score-pose", str(out), *scene],
+                           capture_output=True, text=True, env=env, timeout=600)
+    assert score.returncode == 0, score.stdout + score.stderr
+    assert "paper's IK pose" in score.stdout and "stat_3" in score.stdout and "| OK |" in score.stdout
+    bad = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", "--talker", "1,1,0.8",
+                          "--noise", "1,2,0.3,jackhammer"], capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and "jackhammer" in bad.stderr

@@ -15,6 +15,8 @@ SUBCOMMANDS = {
     "look": ("armear_jax.cli.look", "find the talker's face with the simulated wrist camera; print its 3-D position"),
     "fetch-models": ("armear_jax.cli.fetch_models", "put the official face-detection models into the local cache (set-up)"),
     "train": ("training.main", "train the BLSTM mask network (configs paper, small, causal, tiny); resumable"),
+    "optimise-pose": ("armear_jax.cli.optimise_pose", "the pose maximising the predicted MVDR SINR for a talker and noises (safe); write a pose file"),
+    "score-pose": ("armear_jax.cli.score_pose", "predicted MVDR SINR of a pose file beside the paper's pose and Stat. 1-3"),
     "deploy": ("hardware.cli.deploy", "plan, check and draw a move of the real Gen3 to a pose file; move only with --execute"),
     "record": ("hardware.cli.record", "record the 16 mics from the 16SoundsUSB (16 kHz WAV + JSON sidecar with the pose)"),
     "calibrate": ("hardware.cli.calibrate", "play a chirp, record, write per-mic gain (dB) and delay (samples) as JSON"),

@@ -49,12 +49,15 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"armear deploy: {error}")
         return 2
+    environment = _environment(args.pose)
+    if environment.talker is not None:
+        print(f"stand-off kept from the talker's face at {list(environment.talker)} m (from the pose file)")
     if start is not None:
-        return _report(_plan(start, goal, args.speed_fraction), args, executing=False)
+        return _report(_plan(start, goal, args.speed_fraction, environment=environment), args, executing=False)
     try:
         credentials = load_credentials(args.credentials) if args.credentials else None
         settings = KortexSettings(max_speed_fraction=args.speed_fraction)
-        arm = KortexArm(args.ip, args.port, credentials, settings=settings)
+        arm = KortexArm(args.ip, args.port, credentials, settings=settings, environment=environment)
         with arm:
             plan = _plan(arm.joint_angles(), goal, args.speed_fraction, arm)
             status = _report(plan, args, executing=args.execute)
@@ -78,13 +81,30 @@ def run(args: argparse.Namespace) -> int:
         return 130
 
 
-def _plan(start, goal, speed_fraction: float, arm=None) -> dict:
+def _environment(pose_path):
+    """The checks' `Environment`, with the talker's face from the pose file's "talker_face_m" if it has one
+    (`armear optimise-pose` writes it), so the stand-off is kept from that face."""
+    import json
+
+    from armear_jax.arm.safety import Environment
+
+    face = json.loads(pose_path.read_text()).get("talker_face_m")
+    if face is None:
+        return Environment()
+    face = tuple(float(v) for v in face)
+    if len(face) != 3 or not np.all(np.isfinite(face)):
+        raise ValueError(f"pose file {str(pose_path)!r}: \"talker_face_m\" must be x,y,z in metres; got {face!r}.")
+    return Environment(talker=face)
+
+
+def _plan(start, goal, speed_fraction: float, arm=None, environment=None) -> dict:
     """Plan, time and check the move: the dict `_report` prints and draws."""
     from armear_jax.arm.kinematics import build_arm
     from armear_jax.arm.safety import Environment, Margins, check_pose, check_trajectory, plan_trajectory
 
     model = arm.model if arm is not None else build_arm()
-    environment, margins = (arm.environment, arm.margins) if arm is not None else (Environment(), Margins())
+    environment, margins = (arm.environment, arm.margins) if arm is not None else (environment or Environment(),
+                                                                                  Margins())
     times, waypoints = plan_trajectory(start, goal, speed_fraction)
     goal_report = check_pose(model, goal, environment, margins)
     path_report = check_trajectory(model, waypoints, environment, margins)

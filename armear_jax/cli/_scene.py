@@ -1,0 +1,68 @@
+"""Scene arguments shared by `armear optimise-pose` and `armear score-pose`: the talker's face, noise
+sources, SNR and room, turned into a `simulation.World` and a `PoseScene`."""
+
+from __future__ import annotations
+
+import argparse
+
+NOISE_KINDS = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+
+
+def _numbers(text: str, count: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != count:
+        raise argparse.ArgumentTypeError(f"expected {what}; got {text!r}")
+    return values
+
+
+def _position(text: str) -> tuple[float, float, float]:
+    return _numbers(text, 3, "x,y,z in metres (base frame)")
+
+
+def _noise(text: str):
+    *coordinates, kind = text.split(",") if text.count(",") == 3 else (*text.split(","), "drill")
+    if kind not in NOISE_KINDS:
+        raise argparse.ArgumentTypeError(f"noise kind {kind!r} is not one of {', '.join(NOISE_KINDS)}")
+    return _position(",".join(coordinates)), kind
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--talker", type=_position, required=True, help="the talker's face centre x,y,z (m, base frame)")
+    parser.add_argument("--noise", type=_noise, action="append", default=None, metavar="X,Y,Z[,KIND]",
+                        help=f"a noise loudspeaker (repeatable; KIND one of {', '.join(NOISE_KINDS)}, default drill)")
+    parser.add_argument("--snr", type=float, default=0.0, help="SNR on sub-array A in dB (default 0)")
+    parser.add_argument("--room", type=lambda t: _numbers(t, 3, "L,W,H in metres"), default=(5.0, 5.0, 2.75),
+                        help="room size L,W,H (m; the base at the centre on a 0.75 m table; default 5,5,2.75)")
+    parser.add_argument("--rt60", type=float, default=0.4, help="reverberation time (s, default 0.4)")
+
+
+def scene_from_arguments(args):
+    """``(world, pose_scene, model, environment)``; `environment.talker` is the face."""
+    import dataclasses
+
+    from armear_jax import arm as A
+    from armear_jax import pose_optimisation as O
+    from armear_jax.room.scenes import NoiseSource
+    from armear_jax.simulation import world_from_positions
+
+    noises = [NoiseSource(kind, position, seed=k) for k, (position, kind) in enumerate(args.noise or [])]
+    if not noises:
+        raise ValueError("give at least one --noise x,y,z[,kind]; the score is an SINR against the noise.")
+    world = world_from_positions(args.talker, noises, args.snr, rt60=args.rt60, size=args.room)
+    environment = dataclasses.replace(world.environment, talker=world.face)
+    return world, O.pose_scene(world.scene), A.build_arm(), environment
+
+
+def paper_pose(model, face, environment):
+    """The paper's heuristic listening pose (IK from the face-detection view) or None, with its plan."""
+    import numpy as np
+
+    from armear_jax import arm as A
+
+    look = A.named_pose("face_detection").copy()
+    look[0] = -np.arctan2(face[1], face[0])
+    plan = A.listening_pose(model, np.asarray(face), look, environment)
+    return plan

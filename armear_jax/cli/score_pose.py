@@ -1,0 +1,43 @@
+"""`armear score-pose`: the predicted MVDR output SINR of a pose file for a talker and noise sources,
+beside the paper's IK pose and the static poses, with the safety report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from armear_jax.cli._scene import add_scene_arguments, paper_pose, scene_from_arguments
+
+PROG = "armear score-pose"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("pose", type=Path, help="a pose file (JSON with q_deg), e.g. from armear optimise-pose")
+    add_scene_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from armear_jax import arm as A
+    from armear_jax import pose_optimisation as O
+
+    try:
+        q = A.load_pose_file(args.pose)
+        world, scene, model, environment = scene_from_arguments(args)
+    except ValueError as error:
+        print(f"{PROG}: {error}")
+        return 2
+    rows = {str(args.pose): q}
+    plan = paper_pose(model, world.face, environment)
+    if plan.q is not None:
+        rows["paper's IK pose"] = plan.q
+    for name in ("stat_1", "stat_2", "stat_3"):
+        rows[name] = A.named_pose(name)
+    scores = np.asarray(O.score_poses(model, np.stack(list(rows.values())), scene))
+    print("| pose | predicted MVDR output SINR | safety |")
+    print("|---|---|---|")
+    for (name, pose), score in zip(rows.items(), scores, strict=True):
+        report = A.check_pose(model, pose, environment)
+        print(f"| {name} | {score:.2f} dB | {'OK' if report.ok else '; '.join(report.violations[:2])} |")
+    return 0
