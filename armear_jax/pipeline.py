@@ -241,7 +241,8 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
     environment = config.environment
     status, message = "ok", ""
     q_start = config.start_q()
-    if not np.allclose(arm.joint_angles(), q_start, atol=np.deg2rad(0.5)):
+    offset = np.mod(arm.joint_angles() - q_start + np.pi, 2 * np.pi) - np.pi  # 180 deg and -180 deg are one angle
+    if np.max(np.abs(offset)) > np.deg2rad(0.5):
         clock.stage("move to the start pose")
         reason, moves["to start pose"] = _move(arm, model, q_start, config, environment)
         if reason:

@@ -38,8 +38,8 @@ from armear_jax.room.propagation import transfer_function
 from armear_jax.room.shoebox import Room
 from armear_jax.stft import SAMPLE_RATE
 
-__all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "OptimiseConfig", "OptimisedPose",
-           "optimise_pose", "SCORE_FREQUENCIES"]
+__all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "RenderedObjective", "rendered_objective",
+           "rendered_si_sdr", "proxy_of_positions", "OptimiseConfig", "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
 
 SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
 
@@ -140,10 +140,13 @@ def _sinr(scene: PoseScene, mics: jax.Array) -> jax.Array:
 
 def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene) -> jax.Array:
     """Speech-weighted mean narrow-band MVDR output SINR in dB for joint angles `q` ``[7]``; differentiable."""
-    mics = forward_kinematics(arm, q).mic_positions
+    return proxy_of_positions(forward_kinematics(arm, q).mic_positions, scene)
+
+
+def proxy_of_positions(mics: jax.Array, scene: PoseScene) -> jax.Array:
+    """The same score for any omni mics ``[C, 3]`` (e.g. a fixed array), in dB."""
     sinr = _sinr(scene, mics.astype(scene.talker.dtype))
-    weights = scene.speech_psd / jnp.sum(scene.speech_psd)
-    return jnp.sum(weights * 10.0 * jnp.log10(sinr + 1e-12))
+    return jnp.sum(scene.speech_psd / jnp.sum(scene.speech_psd) * 10.0 * jnp.log10(sinr + 1e-12))
 
 
 def score_poses(arm: ArmModel, qs: jax.Array, scene: PoseScene) -> jax.Array:
@@ -154,6 +157,67 @@ def score_poses(arm: ArmModel, qs: jax.Array, scene: PoseScene) -> jax.Array:
 @functools.partial(jax.jit, static_argnames=())
 def _score_batch(arm, qs, scene):
     return jax.vmap(lambda q: score_pose(arm, q, scene))(qs)
+
+
+class RenderedObjective(eqx.Module):
+    """The second objective's inputs: `scene` (room, sources, noise levels), the dry talker signal
+    `speech` ``[N]`` and the noise signals `noises` ``[K, N]`` (already at the paper's level), the RIR
+    `length` and image `order` (no stochastic tail: deterministic and differentiable)."""
+
+    scene: PoseScene
+    speech: jax.Array
+    noises: jax.Array
+    length: int = eqx.field(static=True)
+    order: int = eqx.field(static=True)
+
+
+def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds: float = 1.5,
+                       order: int = 3) -> RenderedObjective:
+    """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `industrial_noise`,
+    the noise gain by the paper's rule on sub-array A (rendered at this order)."""
+    from armear_jax.arm.kinematics import build_arm, mic_positions
+    from armear_jax.arm.poses import named_pose
+    from armear_jax.room.industrial import industrial_noise
+    from armear_jax.room.propagation import convolve, room_impulse_response
+
+    n = int(seconds * SAMPLE_RATE)
+    speech = jnp.asarray(np.asarray(speech, np.float32)[:n])
+    if speech.shape[0] < n:
+        raise ValueError(f"`speech` must have at least {n} samples ({seconds} s); got {speech.shape[0]}.")
+    noises = jnp.asarray(np.stack([industrial_noise(s.kind, n, s.seed) for s in world_scene.noises]), jnp.float32)
+    length = int(0.2 * SAMPLE_RATE)
+    array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
+    image = lambda src, sig: convolve(sig, room_impulse_response(pose.room, src, array_a, length, order))  # noqa: E731
+    speech_a = float(jnp.sum(image(pose.talker, speech) ** 2))
+    noise_a = float(sum(jnp.sum(image(p, x) ** 2) for p, x in zip(pose.noises, noises)))
+    gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
+    return RenderedObjective(pose, speech, noises * jnp.float32(gain), length, order)
+
+
+def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, reference: int = 15) -> jax.Array:
+    """SI-SDR (dB) of the oracle-mask MVDR output at `reference` for a short rendered utterance at pose `q`.
+
+    Pure JAX (RIRs of `objective.order` images without the stochastic tail, oracle IRMs, Souden MVDR,
+    SI-SDR against the speech image at the reference): jit, vmap over poses and grad all apply.
+    """
+    from armear_jax.beamforming import apply_weights, mvdr_weights
+    from armear_jax.covariance import masked_scms
+    from armear_jax.masks import ideal_ratio_mask
+    from armear_jax.metrics import si_sdr
+    from armear_jax.room.propagation import convolve, room_impulse_response
+    from armear_jax.stft import istft, stft
+
+    mics = forward_kinematics(arm, q).mic_positions.astype(objective.speech.dtype)
+    scene = objective.scene
+    image = lambda src, sig: convolve(sig, room_impulse_response(scene.room, src, mics, objective.length,  # noqa: E731
+                                                                 objective.order))
+    speech = image(scene.talker, objective.speech)
+    noise = jnp.sum(jax.vmap(image)(scene.noises, objective.noises), axis=0)
+    spec_x, spec_b = stft(speech), stft(noise)
+    spec_y = spec_x + spec_b
+    phi_xx, phi_bb = masked_scms(spec_y, ideal_ratio_mask(spec_x, spec_b))
+    output = istft(apply_weights(mvdr_weights(phi_xx, phi_bb, reference), spec_y)[None], speech.shape[-1])[0]
+    return si_sdr(output, speech[reference])
 
 
 @dataclasses.dataclass(frozen=True)

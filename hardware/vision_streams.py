@@ -237,7 +237,8 @@ class VisionStreams:
         depth = np.stack([self.read_depth() for _ in range(frames)])
         f = self._kinematics(q)
         return Capture(rgb, depth, *(np.asarray(x, float) for x in (f.color_position, f.color_rotation,
-                                                                     f.depth_position, f.depth_rotation)))
+                                                                     f.depth_position, f.depth_rotation)),
+                       color_intrinsics=self.color, depth_intrinsics=self.depth)
 
     def _kinematics(self, q):
         if self._frames is None:

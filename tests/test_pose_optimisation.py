@@ -138,3 +138,20 @@ def test_optimise_pose_and_score_pose_commands(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", "--talker", "1,1,0.8",
                           "--noise", "1,2,0.3,jackhammer"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "jackhammer" in bad.stderr
+
+
+def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
+    from armear_jax import datasets as D
+
+    world, scene, model, _ = setting
+    speech = np.concatenate([u.load() for u in D.embedded_speech("test")[:2]])
+    objective = O.rendered_objective(world.scene, scene, speech, seconds=1.0, order=1)
+    qs = jnp.asarray(np.stack([A.named_pose(n) for n in ("home", "retract")]), jnp.float32)
+    batched = np.asarray(jax.jit(jax.vmap(lambda q: O.rendered_si_sdr(model, q, objective)))(qs))
+    single = float(O.rendered_si_sdr(model, qs[0], objective))
+    np.testing.assert_allclose(batched[0], single, atol=0.05)
+    assert np.all(np.isfinite(batched)) and np.all(batched > 0.0)  # oracle MVDR beats 0 dB input
+    grad = jax.grad(lambda q: O.rendered_si_sdr(model, q, objective))(qs[0])
+    assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.abs(grad).max()) > 0
+    with pytest.raises(ValueError, match="samples"):
+        O.rendered_objective(world.scene, scene, speech[:100], seconds=1.0)

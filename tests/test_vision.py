@@ -101,6 +101,13 @@ def test_rendered_poster_is_found_and_located_in_3d(distance, off_axis_deg, tole
         position = V.face_position(capture, result.best.box)
     error = np.linalg.norm(position - _poster_surface(talker))
     assert error < tolerance, error
+    if distance == 1.0 and off_axis_deg == 0:  # a capture carries its intrinsics: face_position uses them
+        import dataclasses
+
+        shifted = dataclasses.replace(V.COLOR, cx=V.COLOR.cx + 40.0)
+        moved = V.face_position(dataclasses.replace(capture, color_intrinsics=shifted), result.best.box)
+        np.testing.assert_allclose(moved, V.face_position(capture, result.best.box, color=shifted))
+        assert np.linalg.norm(moved - position) > 0.03
 
 
 def test_empty_scene_shows_no_face():

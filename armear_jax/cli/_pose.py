@@ -1,5 +1,5 @@
 """Shared input parsing of `armear enhance` and `armear localize`: the pose a recording was made at,
-the mic layout and the multichannel recording itself.
+the mic layout and the multichannel recording itself; and the BLSTM masks both compute from it.
 
 Every function raises `ValueError` with a message that names what came and what was expected;
 the subcommands print it and exit with status 2 (as `armear show-pose` does).
@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["POSE_HELP", "describe_input", "format_q", "load_layout_arg", "load_recording", "parse_pose"]
+__all__ = ["POSE_HELP", "describe_input", "format_q", "load_layout_arg", "load_recording", "masks_for",
+           "parse_pose"]
 
 POSE_HELP = ("the joint angles the recording was made at: a named pose (home, retract, vertical, stat_1..3, "
              "face_detection), seven comma-separated angles in degrees (e.g. --pose=0,15,180,-130,0,55,90; use '=' "
@@ -166,3 +167,22 @@ def describe_input(path) -> str:
     info = sf.info(str(path))
     note = "" if info.samplerate == SAMPLE_RATE else f" (resampled to {SAMPLE_RATE} Hz)"
     return f"{info.channels} ch, {info.frames / info.samplerate:.2f} s at {info.samplerate} Hz{note}"
+
+
+def masks_for(args, audio: np.ndarray, q: np.ndarray, prog: str):
+    """The STFT ``[C, F, T]`` of `audio` ``[C, N]`` and its BLSTM masks ``[C, F, T]`` (weights ``args.weights``,
+    default the shipped model), after printing the input line (``args.input``, the pose `q`); or exit
+    status 2, with the error printed after `prog`, when the weights cannot be loaded."""
+    import jax.numpy as jnp
+
+    from armear_jax import pipeline as P
+    from armear_jax.stft import stft
+
+    try:
+        masker = P.dnn_masker(args.weights)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"{prog}: {error}")
+        return 2
+    print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
+    spectrum = stft(jnp.asarray(audio, jnp.float32))
+    return spectrum, masker(P.Recording(audio, q), spectrum)

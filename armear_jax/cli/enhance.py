@@ -15,10 +15,9 @@ import numpy as np
 
 from armear_jax.cli._pose import (
     POSE_HELP,
-    describe_input,
-    format_q,
     load_layout_arg,
     load_recording,
+    masks_for,
     parse_pose,
 )
 
@@ -69,20 +68,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"{PROG}: --out {out} is the input; expected another file.")
         return 2
 
-    import jax.numpy as jnp
     import soundfile as sf
 
     import armear_jax as aj
     from armear_jax import pipeline as P
 
-    try:
-        masker = P.dnn_masker(args.weights)
-    except (FileNotFoundError, ValueError) as error:
-        print(f"{PROG}: {error}")
-        return 2
-    print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
-    spectrum = aj.stft(jnp.asarray(audio, jnp.float32))
-    masks = masker(P.Recording(audio, q), spectrum)
+    result = masks_for(args, audio, q, PROG)
+    if isinstance(result, int):
+        return result
+    spectrum, masks = result
     enhanced, chosen = P.mvdr_enhance(spectrum, masks, reference, audio.shape[-1])
     enhanced = np.asarray(enhanced, np.float32)
     if not np.all(np.isfinite(enhanced)):

@@ -16,10 +16,9 @@ import numpy as np
 
 from armear_jax.cli._pose import (
     POSE_HELP,
-    describe_input,
-    format_q,
     load_layout_arg,
     load_recording,
+    masks_for,
     parse_pose,
 )
 
@@ -109,14 +108,10 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax.arm.kinematics import build_arm, mic_positions
     from armear_jax.stft import HOP
 
-    try:
-        masker = P.dnn_masker(args.weights)
-    except (FileNotFoundError, ValueError) as error:
-        print(f"{PROG}: {error}")
-        return 2
-    print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
-    spectrum = aj.stft(jnp.asarray(audio, jnp.float32))
-    masks = masker(P.Recording(audio, q), spectrum)
+    result = masks_for(args, audio, q, PROG)
+    if isinstance(result, int):
+        return result
+    spectrum, masks = result
     mics = mic_positions(build_arm(layout), jnp.asarray(q, jnp.float32))
     ssl = P.localise(spectrum[channels], masks[channels], mics[channels], aj.icosphere(4), float(args.alpha))
 

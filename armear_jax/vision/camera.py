@@ -70,8 +70,9 @@ class DepthNoise:
 
 @dataclasses.dataclass(frozen=True)
 class Capture:
-    """One capture: RGB ``[H, W, 3]`` uint8, depth frames ``[K, H', W']`` (m, 0 = no data), and the
-    colour and depth optical frames' poses in the base frame (position ``[3]``, rotation ``[3, 3]``)."""
+    """One capture: RGB ``[H, W, 3]`` uint8, depth frames ``[K, H', W']`` (m, 0 = no data), the
+    colour and depth optical frames' poses in the base frame (position ``[3]``, rotation ``[3, 3]``),
+    and the intrinsics the images were taken with (default: the vision module's at 640 x 480 / 480 x 270)."""
 
     rgb: np.ndarray
     depth: np.ndarray
@@ -79,6 +80,8 @@ class Capture:
     color_rotation: np.ndarray
     depth_position: np.ndarray
     depth_rotation: np.ndarray
+    color_intrinsics: Intrinsics = COLOR
+    depth_intrinsics: Intrinsics = DEPTH
 
 
 class SimulatedCamera:
@@ -126,10 +129,13 @@ class SimulatedCamera:
         return False
 
 
-def face_position(capture: Capture, box, patch: float = 0.4, color: Intrinsics = COLOR,
-                  depth: Intrinsics = DEPTH) -> np.ndarray | None:
+def face_position(capture: Capture, box, patch: float = 0.4, color: Intrinsics | None = None,
+                  depth: Intrinsics | None = None) -> np.ndarray | None:
     """The face centre ``[3]`` in the base frame from a colour-image `box` (x, y, w, h), or None
-    when no valid depth lands in the central `patch` (share of the box's width and height)."""
+    when no valid depth lands in the central `patch` (share of the box's width and height).
+    `color` and `depth` default to the capture's own intrinsics."""
+    color = capture.color_intrinsics if color is None else color
+    depth = capture.depth_intrinsics if depth is None else depth
     x, y, w, h = box
     u0, v0 = x + w / 2, y + h / 2
     # depth pixels -> depth optical frame -> colour optical frame -> colour pixels

@@ -1,0 +1,1 @@
+"""The pose-optimisation study: `python -m studies.pose_optimisation --grid quick|full`."""

@@ -1,0 +1,27 @@
+"""python -m studies.pose_optimisation --grid quick|full [--out DIR] [--no-asr] [--limit N]
+
+Runs (or resumes) the study, then writes summary.md, metrics_vs_snr.png and proxy_vs_rendered.png."""
+
+import argparse
+import os
+from pathlib import Path
+
+from studies.pose_optimisation.run import GRIDS, run
+from studies.pose_optimisation.summary import summarise
+
+
+def main() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = argparse.ArgumentParser(prog="python -m studies.pose_optimisation", description=__doc__)
+    parser.add_argument("--grid", choices=sorted(GRIDS), default="quick")
+    parser.add_argument("--out", type=Path, default=None, help="default studies/pose_optimisation/results/GRID")
+    parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N geometries")
+    args = parser.parse_args()
+    out = args.out or Path(__file__).parent / "results" / args.grid
+    path = run(args.grid, out, asr=not args.no_asr, limit=args.limit)
+    print(summarise(path, out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,225 @@
+"""The pose-optimisation study (issue 8): is the gradient-optimised pose better than the paper's IK pose,
+the static poses, the square array and the shotgun mic, on the real metrics of rendered mixtures?
+
+For each geometry (talker DoA, distance, face height; noise DoA and type) the study
+1. finds the paper's heuristic listening pose (`arm.listening_pose`) and the gradient-optimised pose
+   (`pose_optimisation.optimise_pose`, 16 starts x 200 steps, from the paper's pose and random ones);
+2. renders the room once for every device (order 6 + the diffuse tail, RT60 0.4 s; the paper's mixing
+   rule: the noise gain from sub-array A, the same for every device) with two test sentences;
+3. at each SNR: oracle- and DNN-mask MVDR (reference mic 16) for the 16-mic devices, the raw shotgun
+   signal, SI-SDR against the speech image at the reference, Whisper base WER (DNN masks, as deployed);
+   the reference-mic choice on the optimised pose: fixed 16, the estimated-output-SNR pick, and the oracle
+   best of all 16 by SI-SDR; and the proxy score of every device.
+Rows go to a resumable CSV (`studies/_store.py`); `summarise` turns it into tables and plots.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
+          "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "text"]
+DEVICES = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun")
+GRIDS = {
+    "quick": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.5, 2.0), heights=(0.85,),
+                  noise_offsets=(90.0, 200.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=True),
+    "full": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.0, 1.5, 2.0, 2.5), heights=(0.65, 0.85, 1.05),
+                 noise_offsets=(60.0, 130.0, 200.0, 270.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=False),
+}
+NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    index: int
+    talker_doa: float
+    distance: float
+    face_height: float
+    noise_doa: float
+    noise: str
+
+    @property
+    def name(self) -> str:
+        return (f"t{self.talker_doa:g}_d{self.distance:g}_h{self.face_height:g}_n{self.noise_doa:g}_{self.noise}")
+
+
+def geometries(grid: str) -> list[Geometry]:
+    """The study's geometries; "quick" pairs each talker DoA with one noise offset (alternating)."""
+    g = GRIDS[grid]
+    out = []
+    for i, doa in enumerate(g["doas"]):
+        for distance in g["distances"]:
+            for height in g["heights"]:
+                offsets = (g["noise_offsets"][i % len(g["noise_offsets"])],) if g["pairs"] else g["noise_offsets"]
+                for offset in offsets:
+                    k = len(out)
+                    out.append(Geometry(k, doa, distance, height, (doa + offset) % 360, NOISES[k % len(NOISES)]))
+    return out
+
+
+class Study:
+    """Everything built once per run: the arm, the masker, Whisper, the speech."""
+
+    def __init__(self, asr: bool = True):
+        from armear_jax import arm as A
+        from armear_jax import datasets as D
+        from armear_jax import pipeline as P
+
+        self.model = A.build_arm()
+        self.masker = P.dnn_masker()
+        self.transcriber = None
+        if asr:
+            from armear_jax.asr import Transcriber
+
+            self.transcriber = Transcriber()
+        self.test = D.embedded_speech("test")
+
+    def speech(self, geometry: Geometry) -> tuple[np.ndarray, str]:
+        """Two different sentences of one voice, 0.3 s apart (about 5 s)."""
+        voices = sorted({u.voice for u in self.test})
+        pool = [u for u in self.test if u.voice == voices[geometry.index % len(voices)]]
+        a, b = pool[geometry.index % len(pool)], pool[(geometry.index + 1) % len(pool)]
+        return np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
+
+    def poses(self, geometry: Geometry, world):
+        """The paper's IK pose and the optimised pose (both checked), the proxy scene and the environment."""
+        from armear_jax import arm as A
+        from armear_jax import pose_optimisation as O
+
+        environment = dataclasses.replace(world.environment, talker=world.face)
+        face = np.asarray(world.face)
+        look = A.named_pose("face_detection").copy()
+        look[0] = -np.arctan2(face[1], face[0])
+        paper = A.listening_pose(self.model, face, look, environment)
+        if paper.status != "ok":
+            raise RuntimeError(f"no paper pose: {paper.reason}")
+        scene = O.pose_scene(world.scene)
+        optimised = O.optimise_pose(self.model, scene, environment, paper.q[None])
+        if optimised.q is None:
+            raise RuntimeError("no optimised pose passed the safety checks")
+        return paper.q, optimised.q, scene
+
+    def run_geometry(self, geometry: Geometry, store, snrs) -> None:
+        import jax.numpy as jnp
+
+        import armear_jax as aj
+        from armear_jax import arm as A
+        from armear_jax import pipeline as P
+        from armear_jax import pose_optimisation as O
+        from armear_jax import room as R
+        from armear_jax import simulation as S
+        from armear_jax.metrics import word_error_rate
+
+        world = S.make_world(geometry.talker_doa, geometry.noise_doa, geometry.noise, 0.0, seed=geometry.index,
+                             talker_distance=geometry.distance, face_height=geometry.face_height)
+        q_paper, q_optim, scene = self.poses(geometry, world)
+        ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(q_paper, jnp.float32)).end_effector_position)
+        square = R.square_array()
+        devices = {"optim": R.ArmDevice(tuple(q_optim)), "paper": R.ArmDevice(tuple(q_paper)),
+                   "stat_1": R.ArmDevice(tuple(A.named_pose("stat_1"))),
+                   "stat_2": R.ArmDevice(tuple(A.named_pose("stat_2"))),
+                   "stat_3": R.ArmDevice(tuple(A.named_pose("stat_3"))),
+                   "square": square, "shotgun": R.ShotgunMic(tuple(ee), world.face)}
+        speech, text = self.speech(geometry)
+        rendered = R.render(world.scene, devices, speech, reference="optim")
+        proxy = dict(zip(["optim", "paper", "stat_1", "stat_2", "stat_3"], np.asarray(O.score_poses(
+            self.model, np.stack([q_optim, q_paper] + [A.named_pose(f"stat_{k}") for k in (1, 2, 3)]), scene))))
+        proxy["square"] = float(O.proxy_of_positions(jnp.asarray(square.positions, jnp.float32), scene))
+        ref = aj.REFERENCE_MIC
+        base = dict(geometry=geometry.name, talker_doa=geometry.talker_doa, distance=geometry.distance,
+                    face_height=geometry.face_height, noise_doa=geometry.noise_doa, noise=geometry.noise,
+                    seconds=len(speech) / aj.SAMPLE_RATE, words=len(text.split()))
+        for snr in snrs:
+            if all(store.done(geometry.name, snr, d, m) for d in DEVICES for m in ("oracle", "dnn")):
+                continue
+            scale = np.float32(10 ** (-snr / 20))
+            rows, heard = [], []  # heard: (row, clip) pairs to transcribe
+            for name, r in rendered.items():
+                noise = r.noise * scale
+                mixture = r.speech + noise
+                if name == "shotgun":
+                    si = float(aj.si_sdr(mixture[0], r.speech[0]))
+                    pair = [dict(base, snr_db=snr, device=name, masks=m, reference=1, si_sdr_db=si, proxy_db="")
+                            for m in ("oracle", "dnn")]
+                    rows += pair
+                    heard.append((pair, mixture[0]))
+                    continue
+                recording = P.Recording(mixture, np.zeros(7), r.speech, noise)
+                spectrum = aj.stft(jnp.asarray(mixture))
+                for masks, masker in (("oracle", P.oracle_masker), ("dnn", self.masker)):
+                    m = masker(recording, spectrum)
+                    out, _ = P.mvdr_enhance(spectrum, m, ref, mixture.shape[-1])
+                    row = dict(base, snr_db=snr, device=name, masks=masks, reference=ref + 1,
+                               si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr)
+                    rows.append(row)
+                    if masks == "dnn":
+                        heard.append(([row], out))
+                        if name == "optim":
+                            for extra, clip in self._references(base, snr, spectrum, m, r.speech):
+                                rows.append(extra)
+                                heard.append(([extra], clip))
+            stat = rendered["stat_1"]
+            unprocessed = stat.speech[ref] + stat.noise[ref] * scale
+            row = dict(base, snr_db=snr, device="input_mic16_stat_1", masks="none", reference=16,
+                       si_sdr_db=float(aj.si_sdr(unprocessed, stat.speech[ref])), proxy_db="")
+            rows.append(row)
+            heard.append(([row], unprocessed))
+            texts = self._transcribe([clip for _, clip in heard])
+            for (owners, _), said in zip(heard, texts, strict=True):
+                for owner in owners:
+                    owner["text"] = said
+                    owner["wer"] = "" if self.transcriber is None else float(word_error_rate(text, said)[1])
+            for row in rows:
+                row.setdefault("text", "")
+                row.setdefault("wer", "")
+                store.add(row)
+
+    def _references(self, base, snr, spectrum, masks, speech) -> list[tuple[dict, np.ndarray]]:
+        """Reference-mic strategies on the optimised pose (DNN masks): the estimated-SNR pick and the oracle
+        best of all 16 by SI-SDR, each with its output clip."""
+        import armear_jax as aj
+        from armear_jax import pipeline as P
+
+        outputs = [P.mvdr_enhance(spectrum, masks, r, speech.shape[-1])[0] for r in range(16)]
+        scores = [float(aj.si_sdr(o, speech[r])) for r, o in enumerate(outputs)]
+        chosen = P.mvdr_enhance(spectrum, masks, "auto", speech.shape[-1])[1]
+        best = int(np.argmax(scores))
+        return [(dict(base, snr_db=snr, device="optim", masks="dnn_ref_estimated", reference=chosen + 1,
+                      si_sdr_db=scores[chosen], proxy_db=""), outputs[chosen]),
+                (dict(base, snr_db=snr, device="optim", masks="dnn_ref_oracle", reference=best + 1,
+                      si_sdr_db=scores[best], proxy_db=""), outputs[best])]
+
+    def _transcribe(self, clips) -> list[str]:
+        if self.transcriber is None:
+            return [""] * len(clips)
+        return self.transcriber.transcribe_many([np.asarray(c, np.float32) for c in clips])
+
+
+def run(grid: str, out: Path, asr: bool = True, limit: int | None = None) -> Path:
+    """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
+    from studies._store import ResultStore
+
+    store = ResultStore(out / "results.csv", FIELDS, key_size=4)
+    cases = geometries(grid)[:limit]
+    study = Study(asr)
+    snrs = GRIDS[grid]["snrs"]
+    start = time.perf_counter()
+    for k, geometry in enumerate(cases):
+        if all(store.done(geometry.name, s, d, "dnn") for s in snrs for d in DEVICES):
+            print(f"[{k + 1}/{len(cases)}] {geometry.name}: done earlier", flush=True)
+            continue
+        t = time.perf_counter()
+        try:
+            study.run_geometry(geometry, store, snrs)
+        except RuntimeError as error:
+            print(f"[{k + 1}/{len(cases)}] {geometry.name}: skipped ({error})", flush=True)
+            continue
+        elapsed = time.perf_counter() - start
+        print(f"[{k + 1}/{len(cases)}] {geometry.name}: {time.perf_counter() - t:.0f} s "
+              f"(elapsed {elapsed / 60:.1f} min, ETA {elapsed / (k + 1) * (len(cases) - k - 1) / 60:.1f} min)",
+              flush=True)
+    return store.path

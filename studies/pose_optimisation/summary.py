@@ -1,0 +1,146 @@
+"""Tables and plots from the study's ``results.csv`` (every number recomputed from the rows)."""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ORDER = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
+LABEL = {"optim": "Optim. (gradient)", "paper": "Optim. (paper's IK)", "stat_1": "Stat. 1", "stat_2": "Stat. 2",
+         "stat_3": "Stat. 3", "square": "Stat. 4 (square)", "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
+
+
+def load(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _mean(rows, value: str, weight: str) -> float:
+    pairs = [(float(r[value]), float(r[weight])) for r in rows if r[value] != ""]
+    if not pairs:
+        return float("nan")
+    v, w = np.array(pairs).T
+    return float(np.sum(v * w) / np.sum(w))
+
+
+def _table(rows, masks: str, value: str, weight: str, scale: float, unit: str) -> str:
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    picked = defaultdict(list)
+    for r in rows:
+        if r["masks"] == masks or (r["device"] == "input_mic16_stat_1") or (r["device"] == "shotgun" and masks == "dnn"
+                                                                             and r["masks"] == "dnn"):
+            picked[(r["device"], float(r["snr_db"]))].append(r)
+    lines = ["| device | " + " | ".join(f"{s:g} dB" for s in snrs) + " |", "|---|" + "---|" * len(snrs)]
+    for device in ORDER:
+        cells = [_mean(picked[(device, s)], value, weight) for s in snrs]
+        if all(np.isnan(cells)):
+            continue
+        lines.append(f"| {LABEL[device]} | " + " | ".join("—" if np.isnan(c) else f"{c * scale:.{1 if scale == 100 else 2}f}"
+                                                          for c in cells) + " |")
+    return "\n".join(lines) + f"\n\n({unit}; {len({r['geometry'] for r in rows})} geometries per cell)"
+
+
+def _references(rows) -> str:
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    lines = ["| reference mic | " + " | ".join(f"{s:g} dB: SI-SDR / WER" for s in snrs) + " |",
+             "|---|" + "---|" * len(snrs)]
+    for masks, label in (("dnn", "fixed mic 16 (the paper)"), ("dnn_ref_estimated", "estimated output SNR (ours)"),
+                         ("dnn_ref_oracle", "oracle best of 16 by SI-SDR")):
+        cells = []
+        for s in snrs:
+            group = [r for r in rows if r["device"] == "optim" and r["masks"] == masks and float(r["snr_db"]) == s]
+            cells.append(f"{_mean(group, 'si_sdr_db', 'seconds'):.2f} dB / {_mean(group, 'wer', 'words') * 100:.1f} %")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _proxy_agreement(rows) -> tuple[str, list, list]:
+    """Does the proxy rank the arm poses as the rendered (oracle-mask) SI-SDR does?"""
+    arm = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square")
+    by_case = defaultdict(dict)
+    for r in rows:
+        if r["masks"] == "oracle" and r["device"] in arm and r["proxy_db"] != "":
+            by_case[(r["geometry"], r["snr_db"])][r["device"]] = (float(r["proxy_db"]), float(r["si_sdr_db"]))
+    agree, rho, xs, ys = [], [], [], []
+    for case in by_case.values():
+        if "optim" in case and "paper" in case:
+            dp = case["optim"][0] - case["paper"][0]
+            dr = case["optim"][1] - case["paper"][1]
+            agree.append(np.sign(dp) == np.sign(dr))
+            xs.append(dp)
+            ys.append(dr)
+        if len(case) >= 3:
+            p, s = np.array(list(case.values())).T
+            rho.append(np.corrcoef(np.argsort(np.argsort(p)), np.argsort(np.argsort(s)))[0, 1])
+    spearman = f"{np.nanmean(rho):.2f}" if rho else "— (fewer than three devices per mixture)"
+    text = (f"Optim. (gradient) vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR agree on which is "
+            f"better in {np.mean(agree) * 100:.0f} % of {len(agree)} mixtures; Spearman rank correlation of proxy and "
+            f"rendered SI-SDR over the six 16-mic devices, mean over mixtures: {spearman}.")
+    return text, xs, ys
+
+
+def summarise(path, out: Path) -> str:
+    rows = load(path)
+    out.mkdir(parents=True, exist_ok=True)
+    agreement, xs, ys = _proxy_agreement(rows)
+    text = f"""## SI-SDR (dB), oracle masks (shotgun and mic 16: unprocessed)
+
+{_table(rows, "oracle", "si_sdr_db", "seconds", 1.0, "duration-weighted mean, dB")}
+
+## SI-SDR (dB), DNN masks
+
+{_table(rows, "dnn", "si_sdr_db", "seconds", 1.0, "duration-weighted mean, dB")}
+
+## WER (%), DNN masks, Whisper base
+
+{_table(rows, "dnn", "wer", "words", 100.0, "word-weighted mean, %")}
+
+## Reference mic on the optimised pose (DNN masks)
+
+{_references(rows)}
+
+## Proxy against the rendered metric
+
+{agreement}
+"""
+    (out / "summary.md").write_text(text)
+    _plots(rows, out, xs, ys)
+    return text
+
+
+def _plots(rows, out: Path, xs, ys) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for ax, (masks, value, weight, scale, title) in zip(axes, [
+            ("oracle", "si_sdr_db", "seconds", 1, "SI-SDR, oracle masks (dB)"),
+            ("dnn", "si_sdr_db", "seconds", 1, "SI-SDR, DNN masks (dB)"),
+            ("dnn", "wer", "words", 100, "WER, DNN masks (%)")]):
+        for device in ORDER:
+            group = [[r for r in rows if r["device"] == device and float(r["snr_db"]) == s
+                      and (r["masks"] == masks or r["masks"] == "none")] for s in snrs]
+            values = [_mean(g, value, weight) * scale for g in group]
+            if not all(np.isnan(values)):
+                ax.plot(snrs, values, "o-", label=LABEL[device], lw=2.2 if device == "optim" else 1.2)
+        ax.set(xlabel="input SNR on sub-array A (dB)", title=title)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "metrics_vs_snr.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    ax.scatter(xs, ys, s=14)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set(xlabel="proxy: optimised − paper pose (dB)", ylabel="rendered SI-SDR: optimised − paper pose (dB)",
+           title="does the proxy's gain show up rendered?")
+    fig.tight_layout()
+    fig.savefig(out / "proxy_vs_rendered.png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,168 @@
+"""`armear run`: the simulated pipeline end to end (subprocess), and the real backends over the fakes of
+kortex_api (tests/fake_kortex.py), sounddevice (tests/fake_sounddevice.py) and a blank camera."""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hardware.cli import run as run_cli
+from tests.fake_kortex import FakeRobot
+from tests.fake_sounddevice import FakeSoundDevice
+
+
+def _armear(*args, **kwargs):
+    env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
+    return subprocess.run([sys.executable, "-m", "armear_jax.cli", *args], check=False, capture_output=True, text=True,
+                          env=env, **kwargs)
+
+
+def _run(argv) -> int:
+    parser = argparse.ArgumentParser()
+    run_cli.add_arguments(parser)
+    return run_cli.run(parser.parse_args(argv))
+
+
+def test_sim_backend_runs_the_pipeline_and_writes_a_summary(tmp_path):
+    result = _armear("run", "--backend", "sim", "--no-asr", "--seed", "2", "--snr", "5", "--out", str(tmp_path),
+                     timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for stage in ["record at the start pose", "SSL", "turn, look for the face", "IK: listening pose",
+                  "move to the listening pose", "masks and MVDR at the listening pose"]:
+        assert stage in result.stdout  # progress, stage by stage
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["backend"] == "sim" and summary["status"] == "ok" and summary["enhanced_at"] == "listening"
+    assert summary["doa"]["error_deg"] < 15.0 and summary["face"]["error_m"] < 0.05
+    assert summary["si_sdr_db"]["mvdr_final"] > summary["si_sdr_db"]["mic16_start"]
+    assert summary["asr"]["transcript"] is None and len(summary["scene"]["utterances"]) == 2
+    assert (tmp_path / "enhanced.wav").stat().st_size > 0 and "armear run report (sim)" in (
+        tmp_path / "report.md").read_text()
+
+
+# ------------------------------------------------------------------------------------------ real, over fakes
+
+
+class BlankCamera:
+    """A `CameraBackend` that sees nothing: black colour frames, no depth, at the default resolutions."""
+
+    def __init__(self, color=None, depth=None):
+        from armear_jax.vision import COLOR, DEPTH
+
+        self.color, self.depth, self.source = color or COLOR, depth or DEPTH, "given"
+        self.captured, self.closed = [], False
+
+    def capture(self, q, frames=5):
+        from armear_jax.vision import Capture
+
+        self.captured.append(np.asarray(q, float))
+        rgb = np.zeros((self.color.height, self.color.width, 3), np.uint8)
+        depth = np.zeros((frames, self.depth.height, self.depth.width), np.float32)
+        return Capture(rgb, depth, np.zeros(3), np.eye(3), np.zeros(3), np.eye(3))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.closed = True
+        return False
+
+
+@pytest.fixture
+def robot(monkeypatch):
+    monkeypatch.setenv("ARMEAR_KORTEX_USER", "admin")
+    monkeypatch.setenv("ARMEAR_KORTEX_PASSWORD", "admin")
+    sound = np.random.default_rng(0).standard_normal((48_000, 16)) * 0.05
+    monkeypatch.setitem(sys.modules, "sounddevice", FakeSoundDevice(sound))
+    return FakeRobot().install(monkeypatch)
+
+
+@pytest.fixture
+def camera(monkeypatch):
+    camera = BlankCamera()
+    monkeypatch.setattr(run_cli, "open_camera", lambda args, arm: camera)
+    return camera
+
+
+REAL = ["--backend", "real", "--seconds", "1", "--no-asr"]
+
+
+def test_real_dry_run_records_and_localises_and_sends_nothing(robot, monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(run_cli, "open_camera", lambda args, arm: pytest.fail("a dry run opens no camera"))
+    assert _run([*REAL, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "plan:" in out and out.index("plan:") < out.index("record at the current pose")
+    assert "the arm is at [0.0, 15.0, -180.0, -130.0, 0.0, 55.0, 90.0] deg" in out
+    assert "start pose: already there" in out and "dry run: nothing was sent to the arm" in out
+    assert robot.motion_calls() == [] and robot.actions == [] and not robot.session_open
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "dry_run" and summary["backend"] == "real" and summary["enhanced_at"] == "current"
+    assert 0.0 <= summary["doa"]["estimate_deg"] < 360.0 and len(summary["would_look"]) == 5
+    assert summary["recordings"]["takes"] == ["takes/take_000.wav"] and (tmp_path / "takes" / "take_000.json").exists()
+    assert (tmp_path / "enhanced.wav").stat().st_size > 0 and (tmp_path / "report.md").exists()
+
+
+def test_real_execute_without_a_face_ends_in_no_face_with_a_report(robot, camera, tmp_path, capsys):
+    assert _run([*REAL, "--execute", "--yes", "--out", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "no_face" and summary["enhanced_at"] == "start" and "no face seen" in summary["message"]
+    assert len(summary["face"]["looked_at_deg"]) == 5 and summary["listening"] is None
+    assert robot.names().count("ExecuteAction") == 5  # the five look poses, no listening move
+    assert len(camera.captured) == 6 and camera.closed  # one check before moving, one per look pose
+    assert "status: no_face" in out and "**no_face**" in (tmp_path / "report.md").read_text()
+    assert not robot.session_open
+
+
+def test_real_execute_asks_for_the_typed_word(robot, camera, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("builtins.input", lambda prompt: "yes")
+    assert _run([*REAL, "--execute", "--out", str(tmp_path)]) == 1
+    assert "not confirmed; nothing sent." in capsys.readouterr().out
+    assert robot.motion_calls() == [] and not robot.session_open
+
+
+# ------------------------------------------------------------------------------------------ arguments
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--execute"], "--execute is for --backend real"),
+    (["--backend", "real", "--snr", "5"], "--snr sets up the simulated room"),
+    (["--backend", "real", "--masks", "oracle"], "only the simulation has"),
+    (["--backend", "real", "--yes"], "--yes confirms a move; it needs --execute"),
+    (["--reference", "17"], "--reference must be 1..16 or 'auto'"),
+    (["--speed-fraction", "0"], "--speed-fraction must be in (0, 1]"),
+])
+def test_misused_options_are_explained(argv, message, capsys):
+    assert _run(argv) == 2
+    assert message in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("content, message", [
+    ({"room-min": [0, 0, 0]}, "unknown key 'room-min'"),
+    ({"room_min": [-1, -1]}, "'room_min' must be 3 finite numbers"),
+    ({"table_z": "low"}, "'table_z' must be a finite number"),
+    ({"room_min": [0.5, -1, -0.75]}, "the arm's base (x = y = 0) must be inside the room"),
+    ({"floor_z": 0.2}, "floor_z <= table_z"),
+    ([1, 2], "must hold a JSON object"),
+])
+def test_bad_environment_files_are_explained(tmp_path, content, message):
+    path = tmp_path / "cell.json"
+    path.write_text(json.dumps(content))
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        run_cli.load_environment(path)
+
+
+def test_environment_file_and_registration(tmp_path):
+    from armear_jax.cli import SUBCOMMANDS
+    from armear_jax.room import NOISE_TYPES
+
+    path = tmp_path / "cell.json"
+    path.write_text(json.dumps({"table_z": 0.0, "floor_z": -0.72, "room_min": [-1.2, -1.5, -0.72],
+                                "room_max": [2.0, 1.5, 1.6], "workspace_radius": 0.9}))
+    environment = run_cli.load_environment(path)
+    assert environment.room_min == (-1.2, -1.5, -0.72) and environment.workspace_radius == 0.9
+    assert environment.talker is None and run_cli.load_environment(None).room_max == (2.5, 2.5, 2.0)
+    assert SUBCOMMANDS["run"][0] == "hardware.cli.run" and run_cli.NOISES == NOISE_TYPES
