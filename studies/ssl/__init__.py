@@ -1,0 +1,1 @@
+"""The paper's SSL experiment: `python -m studies.ssl --grid quick|paper`."""

@@ -1,0 +1,187 @@
+"""The paper's SSL experiment (its ER₁₅ table) in simulation.
+
+The arm in Stat. 1; speech from the paper's 18 DoAs, noise from its 18 DoAs, six noise types, SNR -5 to
+10 dB on sub-array A (the paper's rule); sub-arrays A and B localise with the whitened SRP-PHAT of online
+SCMs (α = 0.1, icosphere of 2,562 directions, median azimuth over frames) from oracle or DNN masks.
+Baselines on the same mixtures: plain SRP-PHAT (same grid and frames, no masks) and pyroomacoustics' SRP
+(its 3-D grid of 2,562 points, the whole utterance). The speech and noise images are rendered once per
+source position (order 6 + the diffuse tail, RT60 0.4 s) and mixed per case, so the grid costs
+18 + 18 x 6 renders; the localisation runs `batch` mixtures at a time through one jitted, vmapped call
+(the GPU runs the paper grid this way).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "whitened_deg", "whitened_error_deg",
+          "plain_deg", "plain_error_deg", "pra_deg", "pra_error_deg"]
+NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+GRIDS = {
+    "quick": dict(speech=(0.0, 60.0, 120.0, 180.0, 240.0, 300.0), noise=(30.0, 150.0, 270.0),
+                  kinds=("vacuum_pump", "drill", "engine"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
+    "paper": dict(speech=tuple(float(d) for d in range(0, 360, 20)), noise=tuple(float(d) for d in range(10, 360, 20)),
+                  kinds=NOISES, snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=6),
+}
+SECONDS = 3.0  # the paper's three-second segment
+
+
+def _error(estimate, truth):
+    return np.abs((np.asarray(estimate) - truth + 180.0) % 360.0 - 180.0)
+
+
+class Images:
+    """Speech and noise images at the Stat. 1 mics, rendered once per source position and kind."""
+
+    def __init__(self, seed: int = 0):
+        import jax.numpy as jnp
+
+        from armear_jax import arm as A
+        from armear_jax import datasets as D
+        from armear_jax import room as R
+
+        self.model = A.build_arm()
+        self.q = A.named_pose("stat_1")
+        self.mics = A.mic_positions(self.model, jnp.asarray(self.q, jnp.float32))
+        utterances = [u for u in D.embedded_speech("test") if u.voice == "flite:rms"]
+        speech = np.concatenate([u.load() for u in utterances[:3]])
+        self.n = int(SECONDS * 16000)
+        self.speech = speech[: self.n]
+        self.seed = seed
+        self._cache: dict = {}
+        self.R = R
+
+    def _render(self, position, signal, key):
+        import jax
+        import jax.numpy as jnp
+
+        R = self.R
+        scene = R.Scene(R.Talker(tuple(position)), ())
+        room = scene.room()
+        axis = jnp.asarray(scene.talker.facing(), jnp.float32)
+        length = int(np.ceil((0.05 + scene.rt60) * 16000))
+        image = R.render_images(room, jnp.asarray(position, jnp.float32), self.mics, jnp.asarray(signal, jnp.float32),
+                                jax.random.PRNGKey(key), length, scene.order, scene.tail,
+                                source_pattern=R.LOUDSPEAKER, source_axis=axis)
+        return np.asarray(image)
+
+    def speech_image(self, doa: float) -> np.ndarray:
+        key = ("speech", doa)
+        if key not in self._cache:
+            position = self.R.position_from_doa(doa, 1.5, 0.85 - 0.05)
+            self._cache[key] = self._render(position, self.speech, int(doa) + 1)
+        return self._cache[key]
+
+    def noise_image(self, doa: float, kind: str) -> np.ndarray:
+        key = ("noise", doa, kind)
+        if key not in self._cache:
+            position = self.R.position_from_doa(doa, 2.0, 0.25)
+            signal = self.R.industrial_noise(kind, self.n, self.seed)
+            self._cache[key] = self._render(position, signal, 1000 + int(doa) * 7 + NOISES.index(kind))
+        return self._cache[key]
+
+
+class Localiser:
+    """Batched SSL on sub-arrays A+B: whitened (masks) and plain SRP-PHAT medians, pyroomacoustics' SRP."""
+
+    def __init__(self, mics, masker):
+        import jax
+        import jax.numpy as jnp
+
+        import armear_jax as aj
+
+        self.grid = aj.icosphere(4)
+        self.weights = aj.srp_weights(mics[:8], self.grid)
+        self.masker = masker
+        def one(spectrum, masks, weights, grid):  # steering as arguments, not constants XLA would fold
+            whitened = aj.whitened_srp_phat_map(spectrum, aj.pool_masks(masks), weights, 0.1)
+            plain = aj.srp_phat_map(spectrum, weights)
+            return (aj.median_azimuth(aj.frame_azimuths(whitened, grid)),
+                    aj.median_azimuth(aj.frame_azimuths(plain, grid)))
+
+        self._batch = jax.jit(jax.vmap(one, in_axes=(0, 0, None, None)))
+        self._stft = jax.jit(jax.vmap(aj.stft))
+        self._irm = jax.jit(jax.vmap(aj.ideal_ratio_mask))
+        self.mics = np.asarray(mics[:8], np.float64)
+        self.jnp = jnp
+
+    def __call__(self, speech: np.ndarray, noise: np.ndarray, masks: str, with_pra: bool):
+        """Azimuths (deg) for a batch: speech, noise ``[B, 8, N]`` -> (whitened [B], plain [B], pra [B] or nan)."""
+        jnp = self.jnp
+        spectrum = self._stft(jnp.asarray(speech + noise))
+        if masks == "oracle":
+            m = self._irm(self._stft(jnp.asarray(speech)), self._stft(jnp.asarray(noise)))
+        else:
+            b, c = spectrum.shape[:2]
+            m = self.masker(spectrum.reshape(b * c, *spectrum.shape[2:])).reshape(spectrum.shape)
+        whitened, plain = self._batch(spectrum, m, self.weights, self.grid)
+        pra = np.full(len(speech), np.nan)
+        if with_pra:
+            pra = np.array([self._pra(np.asarray(s)) for s in spectrum])
+        return np.rad2deg(np.asarray(whitened)) % 360, np.rad2deg(np.asarray(plain)) % 360, pra
+
+    def _pra(self, spectrum: np.ndarray) -> float:
+        import pyroomacoustics as pra
+
+        if not hasattr(self, "_pra_doa"):
+            self._pra_doa = pra.doa.algorithms["SRP"](self.mics.T, 16000, 512, c=343.0, num_src=1, dim=3, n_grid=2562)
+        self._pra_doa.locate_sources(spectrum, freq_bins=np.arange(1, 257))
+        return float(np.rad2deg(self._pra_doa.azimuth_recon[0])) % 360
+
+
+def cases(grid: str):
+    g = GRIDS[grid]
+    for snr in g["snrs"]:
+        for s in g["speech"]:
+            for d in g["noise"]:
+                for kind in g["kinds"]:
+                    yield s, d, kind, snr
+
+
+def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
+    """Run (or resume) the grid; one CSV row per mixture and mask kind."""
+    import jax
+    from functools import partial
+
+    from armear_jax import mask_net
+    from armear_jax.room.scenes import noise_gain
+    from studies._store import ResultStore
+
+    store = ResultStore(out / "results.csv", FIELDS, key_size=5)
+    images = Images()
+    config, variables = mask_net.load_mask_net()
+    predict = jax.jit(partial(mask_net.predict_masks, config))
+    localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
+    every = GRIDS[grid]["pra_every"]
+    todo = [(c, m) for c in cases(grid) for m in masks if not store.done(*c, m)]
+    total, start = len(todo), time.perf_counter()
+    print(f"{total} mixtures x masks to do ({len(list(cases(grid))) * len(masks) - total} done earlier)", flush=True)
+    for k in range(0, total, batch):
+        chunk = todo[k:k + batch]
+        for kind in masks:
+            part = [(c, m) for c, m in chunk if m == kind]
+            if not part:
+                continue
+            speech, noise = [], []
+            for (s, d, noise_kind, snr), _ in part:
+                x = images.speech_image(s)[:8]
+                b = images.noise_image(d, noise_kind)[:8]
+                gain = noise_gain(x[:4], b[:4], snr)
+                speech.append(x)
+                noise.append(gain * b)
+            with_pra = kind == "oracle"
+            w, p, r = localise(np.stack(speech), np.stack(noise), kind, with_pra)
+            for i, ((s, d, noise_kind, snr), _) in enumerate(part):
+                truth = s % 360
+                use_pra = with_pra and (k // batch + i) % every == 0
+                store.add(dict(speech_doa=s, noise_doa=d, noise=noise_kind, snr_db=snr, masks=kind, truth_deg=truth,
+                               whitened_deg=w[i], whitened_error_deg=_error(w[i], truth), plain_deg=p[i],
+                               plain_error_deg=_error(p[i], truth), pra_deg=r[i] if use_pra else "",
+                               pra_error_deg=_error(r[i], truth) if use_pra else ""))
+        done = min(k + batch, total)
+        elapsed = time.perf_counter() - start
+        print(f"[{done}/{total}] {elapsed / 60:.1f} min, ETA {elapsed / done * (total - done) / 60:.1f} min", flush=True)
+    return store.path
