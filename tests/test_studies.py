@@ -58,3 +58,23 @@ def test_summary_recomputes_the_means_from_the_rows(tmp_path):
     assert "| Optim. (paper's IK) | 30.0 |" in text  # WER in %
     assert "agree on which is better in 100 %" in text
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
+
+
+def test_ssl_grid_is_the_papers_and_the_table_counts_within_15_degrees(tmp_path):
+    from studies.ssl import run as ssl
+    from studies.ssl.summary import summarise as ssl_summary
+
+    paper = list(ssl.cases("paper"))
+    assert len(paper) == 1944 * 4 and len({c for c in paper}) == len(paper)
+    assert {c[0] for c in paper} == set(range(0, 360, 20)) and {c[1] for c in paper} == set(range(10, 360, 20))
+    np.testing.assert_allclose(ssl._error([355.0, 10.0, 200.0], 5.0), [10.0, 5.0, 165.0])
+    rows = [dict(speech_doa=0.0, noise_doa=90.0, noise="drill", snr_db=0.0, masks=m, truth_deg=0.0,
+                 whitened_deg=e, whitened_error_deg=e, plain_deg=90.0, plain_error_deg=90.0, pra_deg="",
+                 pra_error_deg="") for m in ("oracle", "dnn") for e in (3.0, 14.9, 15.1, 40.0)]
+    path = tmp_path / "results.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=ssl.FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    text = ssl_summary(path, tmp_path)
+    assert "| 0 | 50.0 % | 93.78 % | 50.0 % | 90.43 % | 0.0 % |" in text

@@ -48,12 +48,30 @@ def by_direction(rows) -> str:
     return "\n".join(lines)
 
 
+def by_noise(rows) -> str:
+    """Success rate per noise type (all SNRs and directions), for every method."""
+    kinds = sorted({r["noise"] for r in rows})
+    lines = ["| noise | ours, oracle | ours, DNN | plain SRP-PHAT | pyroomacoustics SRP |", "|---|---|---|---|---|"]
+    for kind in kinds:
+        at = [r for r in rows if r["noise"] == kind]
+        cells = [_rate([r for r in at if r["masks"] == "oracle"], "whitened_error_deg")[0],
+                 _rate([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")[0],
+                 _rate([r for r in at if r["masks"] == "oracle"], "plain_error_deg")[0],
+                 _rate([r for r in at if r["masks"] == "oracle"], "pra_error_deg")[0]]
+        lines.append(f"| {kind} | " + " | ".join(f"{c:.1f} %" for c in cells) + " |")
+    return "\n".join(lines)
+
+
 def summarise(path, out: Path) -> str:
     rows = load(path)
     out.mkdir(parents=True, exist_ok=True)
     text = f"""## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
 
 {table(rows)}
+
+## By noise type (all SNRs and directions)
+
+{by_noise(rows)}
 
 ## By speech direction (all SNRs and noises)
 
