@@ -34,7 +34,7 @@ import optax
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
 from armear_jax.numerics import solve_hermitian_pd
-from armear_jax.room.propagation import transfer_function
+from armear_jax.room.propagation import Shadowing, transfer_function
 from armear_jax.room.shoebox import Room
 from armear_jax.stft import SAMPLE_RATE
 
@@ -119,14 +119,15 @@ def _diffuse_power(room: Room) -> float:
     return float(16 * np.pi * (1 - mean) / (np.sum(areas) * mean))
 
 
-def _sinr(scene: PoseScene, mics: jax.Array) -> jax.Array:
-    """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]``.
+def _sinr(scene: PoseScene, mics: jax.Array, **patterns) -> jax.Array:
+    """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]`` (`patterns`: e.g. ``shadowing=``).
 
     ``Φ_BB = ε I + G D Gᴴ`` (G ``[C, K]`` noise transfer functions, D their powers), so by Woodbury
     ``hᴴ Φ_BB⁻¹ h = (|h|² - uᴴ (ε D⁻¹ + GᴴG)⁻¹ u) / ε`` with ``u = Gᴴ h``: a K x K solve per bin.
     """
-    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order)  # [F, C]
-    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order))(scene.noises)  # [K, F, C]
+    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, **patterns)  # [F, C]
+    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order, **patterns))(
+        scene.noises)  # [K, F, C]
     g = jnp.swapaxes(g, 0, 1)  # [F, K, C]
     floor = scene.floor.astype(h.real.dtype)  # [F]
     u = jnp.einsum("fkc,fc->fk", jnp.conj(g), h)[..., None]  # [F, K, 1]
@@ -138,14 +139,23 @@ def _sinr(scene: PoseScene, mics: jax.Array) -> jax.Array:
     return scene.speech_psd.astype(floor.dtype) * jnp.maximum(energy - correction, 0.0) / floor
 
 
-def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene) -> jax.Array:
-    """Speech-weighted mean narrow-band MVDR output SINR in dB for joint angles `q` ``[7]``; differentiable."""
-    return proxy_of_positions(forward_kinematics(arm, q).mic_positions, scene)
+def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = False) -> jax.Array:
+    """Speech-weighted mean narrow-band MVDR output SINR in dB for joint angles `q` ``[7]``; differentiable.
+
+    `shadowing` lets the arm's own link capsules at `q` shadow the paths (`room.Shadowing`).
+    """
+    frames = forward_kinematics(arm, q)
+    patterns = {}
+    if shadowing:
+        dtype = scene.talker.dtype
+        patterns["shadowing"] = Shadowing(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
+                                          jnp.asarray(arm.capsule_radius, dtype))
+    return proxy_of_positions(frames.mic_positions, scene, **patterns)
 
 
-def proxy_of_positions(mics: jax.Array, scene: PoseScene) -> jax.Array:
+def proxy_of_positions(mics: jax.Array, scene: PoseScene, **patterns) -> jax.Array:
     """The same score for any omni mics ``[C, 3]`` (e.g. a fixed array), in dB."""
-    sinr = _sinr(scene, mics.astype(scene.talker.dtype))
+    sinr = _sinr(scene, mics.astype(scene.talker.dtype), **patterns)
     return jnp.sum(scene.speech_psd / jnp.sum(scene.speech_psd) * 10.0 * jnp.log10(sinr + 1e-12))
 
 

@@ -155,3 +155,13 @@ def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
     assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.abs(grad).max()) > 0
     with pytest.raises(ValueError, match="samples"):
         O.rendered_objective(world.scene, scene, speech[:100], seconds=1.0)
+
+
+def test_body_shadowing_is_optional_and_differentiable(setting):
+    world, scene, model, _ = setting
+    q = jnp.asarray(A.named_pose("home"), jnp.float32)
+    plain = float(O.score_pose(model, q, scene))
+    shadowed = float(O.score_pose(model, q, scene, shadowing=True))
+    assert np.isfinite(shadowed) and shadowed != plain
+    grad = jax.grad(lambda q: O.score_pose(model, q, scene, shadowing=True))(q)
+    assert np.all(np.isfinite(np.asarray(grad)))
