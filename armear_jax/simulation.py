@@ -17,7 +17,7 @@ from armear_jax.room.fields import position_from_doa
 from armear_jax.room.scenes import ArmDevice, NoiseSource, Scene, Talker, render
 
 __all__ = ["MOUTH_BELOW_FACE", "SimulatedArm", "SimulatedMicrophones", "World", "make_world", "world_from_positions",
-           "simulated_backends"]
+           "simulated_backends", "Setting", "draw_setting"]
 
 MOUTH_BELOW_FACE = 0.05  # m: the loudspeaker's centre under the face poster's centre (arm.scene's talker_mouth site)
 
@@ -100,6 +100,40 @@ def world_from_positions(face, noises, snr_db: float, seed: int = 0, rt60: float
     half = np.asarray(size, float) / 2
     environment = Environment(room_min=(-half[0], -half[1], -0.75), room_max=(half[0], half[1], size[2] - 0.75))
     return World(scene, tuple(map(float, face)), environment)
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One drawn demo setting: DoAs (deg), the noise type, two test utterances of one voice, their speech
+    ``[N]`` (0.3 s apart) and the reference text."""
+
+    talker_doa: float
+    noise_doa: float
+    noise: str
+    utterances: tuple
+    speech: np.ndarray
+    text: str
+
+
+def draw_setting(seed: int, talker_doa: float | None = None, noise_doa: float | None = None,
+                 noise: str | None = None) -> Setting:
+    """The `armear demo` / `armear run` setting for `seed`: the talker at a random DoA (or `talker_doa`), the
+    noise 60-300 deg away (or `noise_doa`), a random industrial noise (or `noise`), two different shipped test
+    sentences read by one voice."""
+    from armear_jax.datasets import embedded_speech
+    from armear_jax.room.industrial import NOISE_TYPES
+
+    rng = np.random.default_rng(seed)
+    talker = float(rng.uniform(0, 360)) if talker_doa is None else talker_doa % 360
+    other = (talker + float(rng.uniform(60, 300))) % 360 if noise_doa is None else noise_doa % 360
+    kind = noise or NOISE_TYPES[int(rng.integers(len(NOISE_TYPES)))]
+    test = embedded_speech("test")
+    voices = sorted({u.voice for u in test})
+    voice = voices[int(rng.integers(len(voices)))]
+    pool = [u for u in test if u.voice == voice]
+    picks = tuple(pool[i] for i in rng.choice(len(pool), size=2, replace=False))
+    speech = np.concatenate([picks[0].load(), np.zeros(4800, np.float32), picks[1].load()])
+    return Setting(talker, other, kind, picks, speech, " ".join(u.text for u in picks))
 
 
 def simulated_backends(world: World, speech: np.ndarray, q_start, depth_noise=True, seed: int = 0,

@@ -12,6 +12,12 @@ def _armear(*args, **kwargs):
                           **kwargs)
 
 
+def test_building_the_cli_loads_no_mujoco():
+    code = "import sys; from armear_jax.cli import build_parser; build_parser(); print('mujoco' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.strip() == "False", result.stderr  # subcommands import MuJoCo lazily (MUJOCO_GL first)
+
+
 def test_help_lists_subcommands():
     result = _armear("--help")
     assert result.returncode == 0 and "demo" in result.stdout and "show-pose" in result.stdout

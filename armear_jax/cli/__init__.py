@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 
 # name -> (module, help); each module defines `add_arguments(parser)` and `run(args) -> int`.
 SUBCOMMANDS = {
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo: headless rendering
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

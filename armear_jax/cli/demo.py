@@ -35,20 +35,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("armear_out/demo"), help="output folder")
 
 
-def _choose(args, rng) -> dict:
-    from armear_jax import datasets
-
-    talker = float(rng.uniform(0, 360)) if args.talker_doa is None else args.talker_doa % 360
-    noise = (talker + float(rng.uniform(60, 300))) % 360 if args.noise_doa is None else args.noise_doa % 360
-    kind = args.noise or NOISES[int(rng.integers(len(NOISES)))]
-    test = datasets.embedded_speech("test")
-    voices = sorted({u.voice for u in test})
-    voice = voices[int(rng.integers(len(voices)))]
-    pool = [u for u in test if u.voice == voice]
-    picks = [pool[i] for i in rng.choice(len(pool), size=2, replace=False)]
-    return {"talker_doa": talker, "noise_doa": noise, "noise": kind, "utterances": picks}
-
-
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
@@ -59,17 +45,14 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     say = lambda text: print(f"[{time.perf_counter() - t0:6.1f} s] {text}", flush=True)  # noqa: E731
     say("loading JAX, MuJoCo, MediaPipe" + ("" if args.no_asr else " and Whisper base"))
-    import armear_jax as aj
-    from armear_jax import arm as A
     from armear_jax import pipeline as P
     from armear_jax import simulation as S
     from armear_jax.vision import FaceDetector
 
-    rng = np.random.default_rng(args.seed)
-    choice = _choose(args, rng)
-    gap = np.zeros(int(0.3 * aj.SAMPLE_RATE), np.float32)
-    speech = np.concatenate([choice["utterances"][0].load(), gap, choice["utterances"][1].load()])
-    truth = " ".join(u.text for u in choice["utterances"])
+    setting = S.draw_setting(args.seed, args.talker_doa, args.noise_doa, args.noise)
+    choice = {"talker_doa": setting.talker_doa, "noise_doa": setting.noise_doa, "noise": setting.noise,
+              "utterances": setting.utterances}
+    speech, truth = setting.speech, setting.text
     world = S.make_world(choice["talker_doa"], choice["noise_doa"], choice["noise"], args.snr, seed=args.seed,
                          talker_distance=args.talker_distance)
     config = P.PipelineConfig(reference="auto" if reference is None else reference - 1,

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax.arm.poses import load_pose_file
 from hardware.cli import add_connection_arguments, resolve_pose
 
 CONFIRM_WORD = "MOVE"
@@ -43,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 < args.speed_fraction <= 1.0:
         print(f"armear deploy: --speed-fraction must be in (0, 1]; got {args.speed_fraction}.")
         return 2
+    from armear_jax.arm.poses import load_pose_file  # lazy: `armear --help` must not load MuJoCo
+
     try:
         goal = load_pose_file(args.pose)
         start = resolve_pose(args.start) if args.start is not None else None

@@ -228,22 +228,6 @@ def run(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------------ simulation
 
 
-def _scene_choice(args, rng) -> dict:
-    """Talker and noise DoAs, noise type and two test sentences of one voice, drawn as `armear demo` draws them."""
-    from armear_jax import datasets
-    from armear_jax.room.industrial import NOISE_TYPES
-
-    talker = float(rng.uniform(0, 360)) if args.talker_doa is None else args.talker_doa % 360
-    noise = (talker + float(rng.uniform(60, 300))) % 360 if args.noise_doa is None else args.noise_doa % 360
-    kind = args.noise or NOISE_TYPES[int(rng.integers(len(NOISE_TYPES)))]
-    test = datasets.embedded_speech("test")
-    voices = sorted({u.voice for u in test})
-    voice = voices[int(rng.integers(len(voices)))]
-    pool = [u for u in test if u.voice == voice]
-    picks = [pool[i] for i in rng.choice(len(pool), size=2, replace=False)]
-    return {"talker_doa": talker, "noise_doa": noise, "noise": kind, "utterances": picks}
-
-
 def _run_sim(args, reference) -> int:
     say, t0 = _clock()
     seed = 0 if args.seed is None else args.seed
@@ -253,10 +237,10 @@ def _run_sim(args, reference) -> int:
     from armear_jax import pipeline as P
     from armear_jax import simulation as S
 
-    choice = _scene_choice(args, np.random.default_rng(seed))
-    gap = np.zeros(int(0.3 * aj.SAMPLE_RATE), np.float32)
-    speech = np.concatenate([choice["utterances"][0].load(), gap, choice["utterances"][1].load()])
-    truth = " ".join(u.text for u in choice["utterances"])
+    setting = S.draw_setting(seed, args.talker_doa, args.noise_doa, args.noise)
+    choice = {"talker_doa": setting.talker_doa, "noise_doa": setting.noise_doa, "noise": setting.noise,
+              "utterances": setting.utterances}
+    speech, truth = setting.speech, setting.text
     world = S.make_world(choice["talker_doa"], choice["noise_doa"], choice["noise"], snr, seed=seed)
     try:
         config = _config(args, world.environment, reference)
