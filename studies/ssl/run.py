@@ -24,7 +24,7 @@ GRIDS = {
     "quick": dict(speech=(0.0, 60.0, 120.0, 180.0, 240.0, 300.0), noise=(30.0, 150.0, 270.0),
                   kinds=("vacuum_pump", "drill", "engine"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
     "paper": dict(speech=tuple(float(d) for d in range(0, 360, 20)), noise=tuple(float(d) for d in range(10, 360, 20)),
-                  kinds=NOISES, snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=6),
+                  kinds=NOISES, snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=7),  # 7: coprime with the 6 noise types
 }
 SECONDS = 3.0  # the paper's three-second segment
 
