@@ -186,3 +186,19 @@ def masks_for(args, audio: np.ndarray, q: np.ndarray, prog: str):
     print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
     spectrum = stft(jnp.asarray(audio, jnp.float32))
     return spectrum, masker(P.Recording(audio, q), spectrum)
+
+
+def parse_reference(text: str | None, num_mics: int = 16) -> int | str:
+    """0-based MVDR reference channel or "auto" from the 1-based ``--reference`` (None: the last mic, mic 16
+    of the shipped layout)."""
+    if text is None:
+        return num_mics - 1
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        mic = int(text)
+    except ValueError:
+        mic = None
+    if mic is None or not 1 <= mic <= num_mics:
+        raise ValueError(f"--reference must be 1..{num_mics} or 'auto'; got {text!r}.")
+    return mic - 1

@@ -38,9 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
-    reference = None if args.reference == "auto" else int(args.reference)
-    if reference is not None and not 1 <= reference <= 16:
-        print(f"armear demo: --reference must be 1..16 or 'auto'; got {args.reference!r}")
+    from armear_jax.cli._pose import parse_reference
+
+    try:
+        reference = parse_reference(args.reference)
+    except ValueError as error:
+        print(f"armear demo: {error}")
         return 2
     t0 = time.perf_counter()
     say = lambda text: print(f"[{time.perf_counter() - t0:6.1f} s] {text}", flush=True)  # noqa: E731
@@ -50,12 +53,10 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax.vision import FaceDetector
 
     setting = S.draw_setting(args.seed, args.talker_doa, args.noise_doa, args.noise)
-    choice = {"talker_doa": setting.talker_doa, "noise_doa": setting.noise_doa, "noise": setting.noise,
-              "utterances": setting.utterances}
     speech, truth = setting.speech, setting.text
-    world = S.make_world(choice["talker_doa"], choice["noise_doa"], choice["noise"], args.snr, seed=args.seed,
+    world = S.make_world(setting.talker_doa, setting.noise_doa, setting.noise, args.snr, seed=args.seed,
                          talker_distance=args.talker_distance)
-    config = P.PipelineConfig(reference="auto" if reference is None else reference - 1,
+    config = P.PipelineConfig(reference=reference,
                               environment=world.environment)
     arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=args.seed)
     masker = P.oracle_masker if args.masks == "oracle" else P.dnn_masker(args.weights)
@@ -64,12 +65,12 @@ def run(args: argparse.Namespace) -> int:
         from armear_jax.asr import Transcriber
 
         transcriber = Transcriber()
-    say(f"talker at {choice['talker_doa']:.0f} deg, {choice['noise']} noise at {choice['noise_doa']:.0f} deg, "
+    say(f"talker at {setting.talker_doa:.0f} deg, {setting.noise} noise at {setting.noise_doa:.0f} deg, "
         f"SNR {args.snr:g} dB, {args.masks} masks")
     with camera, FaceDetector() as detector:
         result = P.run_pipeline(arm, microphones, camera, detector, model, masker, config, transcriber, say)
         say("evaluating, writing audio, figures and the report")
-        summary = _evaluate(args, choice, world, result, truth, transcriber, masker)
+        summary = _evaluate(args, setting, world, result, truth, transcriber, masker)
         out = args.out
         out.mkdir(parents=True, exist_ok=True)
         _write_audio(out, result)
@@ -82,15 +83,15 @@ def run(args: argparse.Namespace) -> int:
     return 0 if result.status == "ok" else 1
 
 
-def _evaluate(args, choice, world, result, truth, transcriber, masker) -> dict:
+def _evaluate(args, setting, world, result, truth, transcriber, masker) -> dict:
     import armear_jax as aj
     from armear_jax import pipeline as P
 
     ref = aj.REFERENCE_MIC
     first, second = result.first, result.second
     final = second if second is not None else first
-    start_mvdr, _ = P.mvdr_enhance(aj.stft(first.audio), masker(first, aj.stft(first.audio)), result.reference,
-                                   first.audio.shape[-1])
+    spectrum = aj.stft(first.audio)
+    start_mvdr, _ = P.mvdr_enhance(spectrum, masker(first, spectrum), result.reference, first.audio.shape[-1])
     si = {"mic16_start": float(aj.si_sdr(first.audio[ref], first.speech[ref])),
           "mvdr_start": float(aj.si_sdr(start_mvdr, first.speech[result.reference])),
           "mic16_listening": None if second is None else float(aj.si_sdr(second.audio[ref], second.speech[ref])),
@@ -107,8 +108,8 @@ def _evaluate(args, choice, world, result, truth, transcriber, masker) -> dict:
     face = result.face
     return {
         "status": result.status, "message": result.message, "seed": args.seed, "snr_db": args.snr,
-        "masks": args.masks, "noise": choice["noise"], "noise_doa_deg": choice["noise_doa"],
-        "utterances": [u.id for u in choice["utterances"]],
+        "masks": args.masks, "noise": setting.noise, "noise_doa_deg": setting.noise_doa,
+        "utterances": [u.id for u in setting.utterances],
         "doa": {"truth_deg": truth_doa, "estimate_deg": result.ssl.azimuth_deg,
                 "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))},
         "face": {"truth_m": list(world.face), "estimate_m": None if face is None else face.tolist(),

@@ -19,6 +19,7 @@ from armear_jax.cli._pose import (
     load_recording,
     masks_for,
     parse_pose,
+    parse_reference,
 )
 
 PROG = "armear enhance"
@@ -38,26 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--transcribe", action="store_true", help="transcribe the output with Whisper base")
 
 
-def _reference(text: str | None, num_mics: int) -> int | str:
-    """0-based channel or "auto" from the 1-based ``--reference`` (None: the last mic, mic 16 of the shipped layout)."""
-    if text is None:
-        return num_mics - 1
-    if text.strip().lower() == "auto":
-        return "auto"
-    try:
-        mic = int(text)
-    except ValueError:
-        mic = None
-    if mic is None or not 1 <= mic <= num_mics:
-        raise ValueError(f"--reference must be a mic 1..{num_mics} or 'auto'; got {text!r}.")
-    return mic - 1
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         q = parse_pose(args.pose)
         layout = load_layout_arg(args.layout)
-        reference = _reference(args.reference, layout.num_mics)
+        reference = parse_reference(args.reference, layout.num_mics)
         audio = load_recording(args.input, layout.num_mics,
                                "the shipped layout" if args.layout is None else f"layout {args.layout}")
     except ValueError as error:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.cli._pose import parse_reference
 from hardware.cli import (
     add_connection_arguments,
     add_recorder_arguments,
@@ -96,19 +97,6 @@ def _check_args(args) -> str | None:
     if not 0.0 < args.speed_fraction <= 1.0:
         return f"--speed-fraction must be in (0, 1]; got {args.speed_fraction:g}."
     return None
-
-
-def _reference(text: str) -> int | str:
-    """0-based channel or "auto" from ``--reference`` (1-16 or auto)."""
-    if text.strip().lower() == "auto":
-        return "auto"
-    try:
-        mic = int(text)
-    except ValueError:
-        mic = None
-    if mic is None or not 1 <= mic <= 16:
-        raise ValueError(f"--reference must be 1..16 or 'auto'; got {text!r}.")
-    return mic - 1
 
 
 def load_environment(path):
@@ -216,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if problem is not None:
             raise ValueError(problem)
-        reference = _reference(args.reference)
+        reference = parse_reference(args.reference)
     except ValueError as error:
         print(f"{PROG}: {error}")
         return 2
@@ -238,10 +226,8 @@ def _run_sim(args, reference) -> int:
     from armear_jax import simulation as S
 
     setting = S.draw_setting(seed, args.talker_doa, args.noise_doa, args.noise)
-    choice = {"talker_doa": setting.talker_doa, "noise_doa": setting.noise_doa, "noise": setting.noise,
-              "utterances": setting.utterances}
     speech, truth = setting.speech, setting.text
-    world = S.make_world(choice["talker_doa"], choice["noise_doa"], choice["noise"], snr, seed=seed)
+    world = S.make_world(setting.talker_doa, setting.noise_doa, setting.noise, snr, seed=seed)
     try:
         config = _config(args, world.environment, reference)
         masker = _masker(args)
@@ -253,8 +239,8 @@ def _run_sim(args, reference) -> int:
         print(f"{PROG}: {error}")
         return 1
     arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=seed)
-    say(f"simulated room: talker at {choice['talker_doa']:.0f} deg, {choice['noise']} noise at "
-        f"{choice['noise_doa']:.0f} deg, SNR {snr:g} dB, {args.masks} masks")
+    say(f"simulated room: talker at {setting.talker_doa:.0f} deg, {setting.noise} noise at "
+        f"{setting.noise_doa:.0f} deg, SNR {snr:g} dB, {args.masks} masks")
     try:
         detector = _detector()
     except RuntimeError as error:
@@ -268,9 +254,9 @@ def _run_sim(args, reference) -> int:
     final = second if second is not None else first
     truth_doa = P.talker_azimuth_deg(world.scene.talker.position)
     face = result.face
-    summary["scene"] = {"seed": seed, "snr_db": snr, "masks": args.masks, "noise": choice["noise"],
-                        "noise_doa_deg": choice["noise_doa"], "talker_doa_deg": choice["talker_doa"],
-                        "utterances": [u.id for u in choice["utterances"]], "text": truth}
+    summary["scene"] = {"seed": seed, "snr_db": snr, "masks": args.masks, "noise": setting.noise,
+                        "noise_doa_deg": setting.noise_doa, "talker_doa_deg": setting.talker_doa,
+                        "utterances": [u.id for u in setting.utterances], "text": truth}
     summary["doa"] |= {"truth_deg": truth_doa,
                        "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))}
     summary["face"] |= {"truth_m": list(world.face),
