@@ -108,10 +108,15 @@ class Localiser:
         self.mics = np.asarray(mics[:8], np.float64)
         self.jnp = jnp
 
-    def __call__(self, speech: np.ndarray, noise: np.ndarray, masks: str, with_pra: bool):
-        """Azimuths (deg) for a batch: speech, noise ``[B, 8, N]`` -> (whitened [B], plain [B], pra [B] or nan)."""
+    def __call__(self, speech: np.ndarray, noise: np.ndarray, masks: str, with_pra: np.ndarray):
+        """Azimuths (deg) for a batch: speech, noise ``[B, 8, N]`` -> (whitened [B], plain [B], pra [B]);
+        pyroomacoustics' SRP runs only where `with_pra` ``[B]`` is true (nan elsewhere), in worker processes."""
         jnp = self.jnp
         spectrum = self._stft(jnp.asarray(speech + noise))
+        pending = {}
+        if with_pra.any():
+            host = np.asarray(spectrum)
+            pending = {i: self._pool().submit(_pra_azimuth, self.mics, host[i]) for i in np.flatnonzero(with_pra)}
         if masks == "oracle":
             m = self._irm(self._stft(jnp.asarray(speech)), self._stft(jnp.asarray(noise)))
         else:
@@ -119,17 +124,37 @@ class Localiser:
             m = self.masker(spectrum.reshape(b * c, *spectrum.shape[2:])).reshape(spectrum.shape)
         whitened, plain = self._batch(spectrum, m, self.weights, self.grid)
         pra = np.full(len(speech), np.nan)
-        if with_pra:
-            pra = np.array([self._pra(np.asarray(s)) for s in spectrum])
+        for i, future in pending.items():
+            pra[i] = future.result()
         return np.rad2deg(np.asarray(whitened)) % 360, np.rad2deg(np.asarray(plain)) % 360, pra
 
-    def _pra(self, spectrum: np.ndarray) -> float:
-        import pyroomacoustics as pra
+    def _pool(self):
+        if not hasattr(self, "_executor"):  # spawned, not forked: the parent runs JAX threads
+            import multiprocessing
+            import os
+            from concurrent.futures import ProcessPoolExecutor
 
-        if not hasattr(self, "_pra_doa"):
-            self._pra_doa = pra.doa.algorithms["SRP"](self.mics.T, 16000, 512, c=343.0, num_src=1, dim=3, n_grid=2562)
-        self._pra_doa.locate_sources(spectrum, freq_bins=np.arange(1, 257))
-        return float(np.rad2deg(self._pra_doa.azimuth_recon[0])) % 360
+            workers = max(1, min(16, (os.cpu_count() or 2) - 1))
+            self._executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        return self._executor
+
+    def close(self) -> None:
+        if hasattr(self, "_executor"):
+            self._executor.shutdown()
+            del self._executor
+
+
+_PRA_DOA = {}
+
+
+def _pra_azimuth(mics: np.ndarray, spectrum: np.ndarray) -> float:
+    """pyroomacoustics' SRP azimuth (deg) of one spectrum ``[C, F, T]`` on its 2,562-point sphere (worker side)."""
+    import pyroomacoustics as pra
+
+    if "srp" not in _PRA_DOA:
+        _PRA_DOA["srp"] = pra.doa.algorithms["SRP"](mics.T, 16000, 512, c=343.0, num_src=1, dim=3, n_grid=2562)
+    _PRA_DOA["srp"].locate_sources(spectrum, freq_bins=np.arange(1, 257))
+    return float(np.rad2deg(_PRA_DOA["srp"].azimuth_recon[0])) % 360
 
 
 def cases(grid: str):
@@ -156,32 +181,35 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
     predict = jax.jit(partial(mask_net.predict_masks, config))
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
     every = GRIDS[grid]["pra_every"]
+    rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
     todo = [(c, m) for c in cases(grid) for m in masks if not store.done(*c, m)]
     total, start = len(todo), time.perf_counter()
     print(f"{total} mixtures x masks to do ({len(list(cases(grid))) * len(masks) - total} done earlier)", flush=True)
-    for k in range(0, total, batch):
-        chunk = todo[k:k + batch]
-        for kind in masks:
-            part = [(c, m) for c, m in chunk if m == kind]
-            if not part:
-                continue
-            speech, noise = [], []
-            for (s, d, noise_kind, snr), _ in part:
-                x = images.speech_image(s)[:8]
-                b = images.noise_image(d, noise_kind)[:8]
-                gain = noise_gain(x[:4], b[:4], snr)
-                speech.append(x)
-                noise.append(gain * b)
-            with_pra = kind == "oracle"
-            w, p, r = localise(np.stack(speech), np.stack(noise), kind, with_pra)
-            for i, ((s, d, noise_kind, snr), _) in enumerate(part):
-                truth = s % 360
-                use_pra = with_pra and (k // batch + i) % every == 0
-                store.add(dict(speech_doa=s, noise_doa=d, noise=noise_kind, snr_db=snr, masks=kind, truth_deg=truth,
-                               whitened_deg=w[i], whitened_error_deg=_error(w[i], truth), plain_deg=p[i],
-                               plain_error_deg=_error(p[i], truth), pra_deg=r[i] if use_pra else "",
-                               pra_error_deg=_error(r[i], truth) if use_pra else ""))
-        done = min(k + batch, total)
-        elapsed = time.perf_counter() - start
-        print(f"[{done}/{total}] {elapsed / 60:.1f} min, ETA {elapsed / done * (total - done) / 60:.1f} min", flush=True)
+    try:
+        for k in range(0, total, batch):
+            chunk = todo[k:k + batch]
+            for kind in masks:
+                part = [(c, m) for c, m in chunk if m == kind]
+                if not part:
+                    continue
+                speech, noise, use_pra = [], [], []
+                for (s, d, noise_kind, snr), _ in part:
+                    use_pra.append(kind == "oracle" and rank[(s, d, noise_kind, snr)] % every == 0)
+                    x = images.speech_image(s)[:8]
+                    b = images.noise_image(d, noise_kind)[:8]
+                    gain = noise_gain(x[:4], b[:4], snr)
+                    speech.append(x)
+                    noise.append(gain * b)
+                w, p, r = localise(np.stack(speech), np.stack(noise), kind, np.array(use_pra))
+                for i, ((s, d, noise_kind, snr), _) in enumerate(part):
+                    truth = s % 360
+                    store.add(dict(speech_doa=s, noise_doa=d, noise=noise_kind, snr_db=snr, masks=kind, truth_deg=truth,
+                                   whitened_deg=w[i], whitened_error_deg=_error(w[i], truth), plain_deg=p[i],
+                                   plain_error_deg=_error(p[i], truth), pra_deg=r[i] if use_pra[i] else "",
+                                   pra_error_deg=_error(r[i], truth) if use_pra[i] else ""))
+            done = min(k + batch, total)
+            elapsed = time.perf_counter() - start
+            print(f"[{done}/{total}] {elapsed / 60:.1f} min, ETA {elapsed / done * (total - done) / 60:.1f} min", flush=True)
+    finally:
+        localise.close()
     return store.path
