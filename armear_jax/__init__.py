@@ -19,11 +19,13 @@ the reference) and 0-based in code (index 15).
 """
 
 from armear_jax.beamforming import (
+    LOADING as LOADING,
     REFERENCE_MIC as REFERENCE_MIC,
     apply_weights as apply_weights,
     mvdr_weights as mvdr_weights,
     output_snr as output_snr,
     select_reference as select_reference,
+    mvdr_weights_per_reference as mvdr_weights_per_reference,
 )
 from armear_jax.covariance import (
     OnlineScmState as OnlineScmState,

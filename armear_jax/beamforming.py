@@ -18,9 +18,15 @@ import jax.numpy as jnp
 from armear_jax import _checks
 from armear_jax.numerics import diagonal_load, safe_divide, solve_hermitian_pd
 
-__all__ = ["REFERENCE_MIC", "mvdr_weights", "apply_weights", "output_snr", "select_reference"]
+__all__ = ["REFERENCE_MIC", "LOADING", "mvdr_weights", "mvdr_weights_per_reference", "apply_weights", "output_snr",
+           "select_reference"]
 
 REFERENCE_MIC = 15  # mic 16 in the paper's 1-based numbering
+# Default diagonal loading of Φ_BB, relative to its mean eigenvalue. 1e-6 was too little for float32: a strong
+# low-frequency noise (vacuum pump, -5 dB) leaves some bins' Φ_BB with a condition number near 1e36, the loaded
+# matrix still near 1e7, and the jitted solve returned weights that gave -20.6 dB SI-SDR where float64 gives 11.1 dB
+# and 1e-4 gives 11.0 dB (tests/test_beamforming.py keeps that case).
+LOADING = 1e-4
 
 
 def _check_scms(phi_xx: jax.Array, phi_bb: jax.Array):
@@ -43,7 +49,7 @@ def _whitened_speech(phi_xx: jax.Array, phi_bb: jax.Array, loading: float) -> ja
 
 
 def mvdr_weights(
-    phi_xx: jax.Array, phi_bb: jax.Array, reference: int | jax.Array = REFERENCE_MIC, loading: float = 1e-6
+    phi_xx: jax.Array, phi_bb: jax.Array, reference: int | jax.Array = REFERENCE_MIC, loading: float = LOADING
 ) -> jax.Array:
     """Souden MVDR weights per bin.
 
@@ -51,7 +57,8 @@ def mvdr_weights(
       phi_xx: ``[F, C, C]`` speech SCM (`masked_scms`).
       phi_bb: ``[F, C, C]`` noise SCM.
       reference: 0-based reference channel (default 15 = mic 16); may be traced.
-      loading: diagonal loading of Φ_BB relative to its mean eigenvalue.
+      loading: diagonal loading of Φ_BB relative to its mean eigenvalue (`LOADING`, 1e-4, keeps the loaded
+        Φ_BB's condition number below about 1e4 C, which a float32 solve handles).
 
     Returns:
       ``[F, C]`` complex weights. With ``Φ_XX = σ² d d^H`` the response ``w^H d`` equals
@@ -83,21 +90,35 @@ def apply_weights(weights: jax.Array, stft: jax.Array) -> jax.Array:
 def output_snr(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> jax.Array:
     """Broadband output SNR ``Σ_f w^H Φ_XX w / Σ_f w^H Φ_BB w`` (linear) of ``[F, C]`` weights."""
     _check_scms(phi_xx, phi_bb)
-    speech = jnp.real(jnp.einsum("fc,fcd,fd->", jnp.conj(weights), phi_xx, weights))
-    noise = jnp.real(jnp.einsum("fc,fcd,fd->", jnp.conj(weights), phi_bb, weights))
-    return safe_divide(speech, noise)
+    _checks.check_rank(weights, 2, "weights", "[F, C]")
+    speech, noise = _quadratic_forms(weights[None], phi_xx, phi_bb)
+    return safe_divide(speech[0], noise[0])
 
 
-def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-6) -> jax.Array:
+def mvdr_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING) -> jax.Array:
+    """Souden MVDR weights for every reference channel at once: ``[F, C, C], [F, C, C] -> [R, F, C]`` (R = C).
+
+    Row r equals ``mvdr_weights(phi_xx, phi_bb, r, loading)``; one whitening solve serves all references
+    (reference selection, the paper's minimum WER over reference channels).
+    """
+    _check_scms(phi_xx, phi_bb)
+    numerator = _whitened_speech(phi_xx, phi_bb, loading)  # [F, C, R]: column r is w for reference r, unscaled
+    trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None, None]
+    return jnp.einsum("fcr->rfc", safe_divide(numerator, jnp.broadcast_to(trace, numerator.shape)))
+
+
+def _quadratic_forms(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``Σ_f w^H Φ w`` for speech and noise: ``[R, F, C]`` weights -> two ``[R]``."""
+    speech = jnp.real(jnp.einsum("rfc,fcd,rfd->r", jnp.conj(weights), phi_xx, weights))
+    noise = jnp.real(jnp.einsum("rfc,fcd,rfd->r", jnp.conj(weights), phi_bb, weights))
+    return speech, noise
+
+
+def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING) -> jax.Array:
     """Reference channel maximising the estimated output SNR (Erdogan et al. 2016).
 
     Evaluates the MVDR for every candidate reference from the same (estimated) SCMs and
     returns the 0-based index of the best as a scalar int array; jit-able.
     """
-    _check_scms(phi_xx, phi_bb)
-    numerator = _whitened_speech(phi_xx, phi_bb, loading)
-    trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None, None]
-    all_weights = safe_divide(numerator, jnp.broadcast_to(trace, numerator.shape))  # [F, C, R]: column r is w for reference r
-    speech = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_xx, all_weights))
-    noise = jnp.real(jnp.einsum("fcr,fcd,fdr->r", jnp.conj(all_weights), phi_bb, all_weights))
+    speech, noise = _quadratic_forms(mvdr_weights_per_reference(phi_xx, phi_bb, loading), phi_xx, phi_bb)
     return jnp.argmax(safe_divide(speech, noise))

@@ -64,7 +64,7 @@ def scene(seconds: float = 3.0, seed: int = 0):
     return mics, speech + noise, aj.ideal_ratio_mask(spec_x, spec_b)
 
 
-def numpy_mvdr(mixture: np.ndarray, masks: np.ndarray, reference: int = 15, loading: float = 1e-6) -> np.ndarray:
+def numpy_mvdr(mixture: np.ndarray, masks: np.ndarray, reference: int = 15, loading: float = 1e-4) -> np.ndarray:
     """The NumPy/SciPy peer: the same chain, vectorised (batched BLAS and LAPACK), no loops."""
     import scipy.signal
 
@@ -160,7 +160,7 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
 
     phi_xx, phi_bb = aj.masked_scms(aj.stft(mixture), masks)
     phi_np = (np.asarray(phi_xx, complex), np.asarray(phi_bb, complex))
-    _, t_loop = timed(lambda: reference.mvdr(*phi_np, 15, 1e-6), max(1, repeats // 2))
+    _, t_loop = timed(lambda: reference.mvdr(*phi_np, 15, aj.LOADING), max(1, repeats // 2))
     weights_fn = jax.jit(aj.mvdr_weights)
     _, t_weights = timed(lambda: weights_fn(phi_xx, phi_bb), repeats)
     row.update(loop_reference_weights_s=t_loop, ours_weights_s=t_weights, ratio_weights_vs_loop=t_loop / t_weights)
@@ -172,7 +172,7 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
 
     def loop_stage():
         phi = reference.masked_scms(spec_np, masks_np)
-        w = reference.mvdr(*phi, 15, 1e-6)
+        w = reference.mvdr(*phi, 15, aj.LOADING)
         return np.einsum("fc,cft->ft", np.conj(w), spec_np)
 
     @jax.jit

@@ -52,14 +52,22 @@ class ResultStore:
         return tuple(str(k) for k in key) in self._rows
 
     def add(self, row: dict) -> None:
-        key = self._key(row)
-        if key in self._rows:
+        self.add_many([row])
+
+    def add_many(self, rows: list[dict]) -> None:
+        """Append the rows whose keys are new, with one flush and fsync for all of them."""
+        fresh = {}
+        for row in rows:
+            fresh.setdefault(self._key(row), row)
+        fresh = {k: r for k, r in fresh.items() if k not in self._rows}
+        if not fresh:
             return
         with open(self.path, "a", newline="") as f:
-            csv.writer(f).writerow([row[k] for k in self.fields])
+            csv.writer(f).writerows([row[k] for k in self.fields] for row in fresh.values())
             f.flush()
             os.fsync(f.fileno())
-        self._rows[key] = {k: str(row[k]) for k in self.fields}
+        for key, row in fresh.items():
+            self._rows[key] = {k: str(row[k]) for k in self.fields}
 
     def rows(self) -> list[dict]:
         return list(self._rows.values())

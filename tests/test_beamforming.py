@@ -53,10 +53,33 @@ def test_output_sinr_beats_every_single_mic():
 
 def test_reference_selection_matches_loop_reference(rng):
     phi_xx, phi_bb = _random_psd(rng, rank=2), _random_psd(rng)
-    snrs = [reference.output_snr(reference.mvdr(phi_xx, phi_bb, r, 1e-6), phi_xx, phi_bb) for r in range(5)]
+    snrs = [reference.output_snr(reference.mvdr(phi_xx, phi_bb, r, aj.LOADING), phi_xx, phi_bb) for r in range(5)]
     assert int(aj.select_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb))) == int(np.argmax(snrs))
     w = aj.mvdr_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 1)
     assert float(aj.output_snr(w, jnp.asarray(phi_xx), jnp.asarray(phi_bb))) == pytest.approx(snrs[1], rel=1e-8)
+
+
+def test_weights_for_every_reference_match_the_loop_reference_per_reference(rng):
+    phi_xx, phi_bb = _random_psd(rng, rank=2), _random_psd(rng)
+    every = aj.mvdr_weights_per_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb), loading=1e-4)
+    assert every.shape == (5, 7, 5)
+    for r in range(5):
+        np.testing.assert_allclose(every[r], reference.mvdr(phi_xx, phi_bb, r, 1e-4), atol=1e-10)
+    with pytest.raises(ValueError, match=r"\[F, C, C\]"):
+        aj.mvdr_weights_per_reference(jnp.asarray(phi_xx[0]), jnp.asarray(phi_bb[0]))
+
+
+def test_float32_weights_match_float64_on_an_ill_conditioned_noise_scm(rng):
+    """A noise SCM whose eigenvalues span 18 decades (a strong low-frequency noise): at the default loading
+    the jitted float32 weights stay within 2 % of the float64 loop reference (at 1e-6 they were 21 % off)."""
+    c, f = 16, 6
+    u, _ = np.linalg.qr(rng.standard_normal((f, c, c)) + 1j * rng.standard_normal((f, c, c)))
+    phi_bb = np.einsum("fck,k,fdk->fcd", u, np.logspace(6, -12, c), u.conj())
+    d = rng.standard_normal((f, c)) + 1j * rng.standard_normal((f, c))
+    phi_xx = 0.1 * np.einsum("fc,fd->fcd", d, d.conj())
+    w = jax.jit(aj.mvdr_weights)(jnp.asarray(phi_xx, jnp.complex64), jnp.asarray(phi_bb, jnp.complex64))
+    expected = reference.mvdr(phi_xx, phi_bb, aj.REFERENCE_MIC, aj.LOADING)
+    assert np.abs(np.asarray(w) - expected).max() < 0.02 * np.abs(expected).max()
 
 
 def test_empty_mask_and_singular_scms_give_finite_weights(rng):

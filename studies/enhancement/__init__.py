@@ -1,0 +1,1 @@
+"""The paper's enhancement experiment (SI-SDR and WER per device) in simulation."""

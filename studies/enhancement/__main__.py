@@ -1,0 +1,28 @@
+"""python -m studies.enhancement --grid quick|paper [--out DIR] [--no-asr] [--batch 20] [--limit N]
+
+Runs (or resumes) the enhancement experiment, then writes summary.md and its plots."""
+
+import argparse
+import os
+from pathlib import Path
+
+from studies.enhancement.run import GRIDS, run
+from studies.enhancement.summary import summarise
+
+
+def main() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = argparse.ArgumentParser(prog="python -m studies.enhancement", description=__doc__)
+    parser.add_argument("--grid", choices=GRIDS, default="quick")
+    parser.add_argument("--out", type=Path, default=None, help="default studies/enhancement/results/GRID")
+    parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
+    parser.add_argument("--batch", type=int, default=20, help="mixtures per jitted call (GPU: 40-80)")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
+    args = parser.parse_args()
+    out = args.out or Path(__file__).parent / "results" / args.grid
+    path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit)
+    print(summarise(path, out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,159 @@
+"""The enhancement tables (SI-SDR and WER per device, mask kind and SNR, beside the paper's), the claim
+checks computed from the rows, and the plots, from ``results.csv``."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from armear_jax.metrics import weighted_mean
+
+NAMES = {"optim": "Optim.", "stat_1": "Stat. 1", "stat_2": "Stat. 2", "stat_3": "Stat. 3", "stat_4": "Stat. 4",
+         "shotgun": "Shot."}
+SNRS = (-5.0, 0.0, 5.0, 10.0)
+# The paper's Tables (SI-SDR in dB, WER in %), per mask kind and device, at SNR -5, 0, 5, 10 dB.
+PAPER = {
+    ("si_sdr", "oracle"): {"optim": (19.31, 23.22, 27.07, 30.90), "stat_1": (16.58, 20.41, 24.13, 27.86),
+                           "stat_2": (16.65, 20.47, 24.24, 28.02), "stat_3": (16.93, 20.89, 24.81, 28.78),
+                           "stat_4": (17.12, 21.08, 24.96, 28.86)},
+    ("si_sdr", "dnn"): {"optim": (18.51, 22.95, 27.09, 31.00), "stat_1": (15.56, 20.44, 24.78, 28.81),
+                        "stat_2": (15.56, 20.31, 24.68, 28.83), "stat_3": (16.05, 20.71, 25.09, 29.36),
+                        "stat_4": (16.32, 20.94, 25.25, 29.43), "shotgun": (0.11, 3.67, 7.72, 12.13)},
+    ("wer", "oracle"): {"optim": (10.01, 8.32, 7.84, 7.62), "stat_1": (22.70, 16.53, 13.66, 12.73),
+                        "stat_2": (22.17, 15.69, 12.81, 11.87), "stat_3": (24.46, 17.68, 14.57, 13.35),
+                        "stat_4": (19.77, 13.16, 11.23, 10.68)},
+    ("wer", "dnn"): {"optim": (17.34, 10.46, 8.04, 7.35), "stat_1": (36.79, 22.78, 15.60, 11.99),
+                     "stat_2": (34.68, 21.98, 15.00, 11.59), "stat_3": (39.11, 24.78, 16.74, 12.99),
+                     "stat_4": (36.13, 19.20, 12.44, 10.50), "shotgun": (40.35, 25.24, 16.21, 11.39)},
+}
+COLUMNS = {"si_sdr": "si_sdr_db", "si_sdr_filtered": "si_sdr_filtered_db", "wer": "wer"}
+LABELS = {"si_sdr": "SI-SDR", "si_sdr_filtered": "SI-SDR against the beamformed speech", "wer": "WER"}
+
+
+def load(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _rows_of(rows, device: str, masks: str, snr: float) -> list[dict]:
+    kind = "none" if device == "shotgun" else masks
+    return [r for r in rows if r["device"] == device and r["masks"] == kind and float(r["snr_db"]) == snr]
+
+
+def mean(rows, metric: str) -> float:
+    """Duration-weighted SI-SDR (dB) or word-weighted WER (%) of `rows`, the paper's averages; nan if none."""
+    column = COLUMNS[metric]
+    rows = [r for r in rows if r[column] != ""]
+    if not rows:
+        return float("nan")
+    weight = "words" if metric == "wer" else "seconds"
+    value = weighted_mean([float(r[column]) for r in rows], [float(r[weight]) for r in rows])
+    return value * 100 if metric == "wer" else value
+
+
+def means(rows, metric: str, masks: str) -> dict[str, list[float]]:
+    """``{device: [mean at each SNR]}`` (the shotgun only with the DNN rows, as the paper)."""
+    devices = [d for d in NAMES if d != "shotgun" or masks == "dnn"]
+    return {d: [mean(_rows_of(rows, d, masks, snr), metric) for snr in SNRS] for d in devices}
+
+
+def _cell(value: float, paper: float | None) -> str:
+    ours = "–" if np.isnan(value) else f"{value:.1f}"
+    return ours if paper is None else f"{ours} ({paper:.1f})"
+
+
+def table(rows, metric: str) -> str:
+    """Markdown: one line per (masks, SNR), one column per device, ours (paper's) in each cell."""
+    head = "| masks | SNR (dB) | " + " | ".join(NAMES.values()) + " |"
+    lines = [head, "|---|---|" + "---|" * len(NAMES)]
+    for masks in ("oracle", "dnn"):
+        ours = means(rows, metric, masks)
+        paper = PAPER.get((metric, masks), {})
+        for i, snr in enumerate(SNRS):
+            cells = [_cell(ours[d][i], paper.get(d, (None,) * 4)[i]) if d in ours else "–" for d in NAMES]
+            lines.append(f"| {masks} | {snr:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def claims(rows) -> list[str]:
+    """The paper's findings checked on our rows, one line each, with the numbers behind the verdict."""
+    out = []
+    for metric, better in (("si_sdr", max), ("si_sdr_filtered", max), ("wer", min)):
+        for masks in ("oracle", "dnn"):
+            m = means(rows, metric, masks)
+            arrays = {d: v for d, v in m.items() if d != "shotgun"}
+            if all(np.isnan(v).all() for v in arrays.values()):
+                continue
+            others = np.array([arrays[d] for d in arrays if d != "optim"])
+            wins = (np.array(arrays["optim"]) >= np.nanmax(others, 0)) if better is max else (
+                np.array(arrays["optim"]) <= np.nanmin(others, 0))
+            statics = np.array([arrays[f"stat_{k}"] for k in (1, 2, 3, 4)])
+            spread = np.nanmax(statics, 0) - np.nanmin(statics, 0)
+            unit = "points" if metric == "wer" else "dB"
+            out.append(f"- {LABELS[metric]}, {masks} masks: Optim. best (or tied) at "
+                       f"{int(sum(wins))} of 4 SNRs ({', '.join('yes' if w else 'no' for w in wins)}); the static arrays "
+                       f"span {', '.join(f'{s:.1f}' for s in spread)} {unit} at -5/0/5/10 dB.")
+    for metric in ("si_sdr", "wer"):
+        m = means(rows, metric, "dnn")
+        if "shotgun" in m and not np.isnan(m["shotgun"]).all():
+            ahead = [(o > s) if metric == "si_sdr" else (o < s) for o, s in zip(m["optim"], m["shotgun"])]
+            out.append(f"- {LABELS[metric]}, Optim. (DNN masks) against the shotgun: ahead at {sum(ahead)} of 4 SNRs "
+                       f"({', '.join(f'{o:.1f} vs {s:.1f}' for o, s in zip(m['optim'], m['shotgun']))}).")
+    for metric in ("si_sdr", "wer"):
+        o, d = means(rows, metric, "oracle")["optim"], means(rows, metric, "dnn")["optim"]
+        gap = np.abs(np.array(o) - np.array(d))
+        out.append(f"- {LABELS[metric]} of Optim., |oracle - DNN| at -5/0/5/10 dB: "
+                   f"{', '.join(f'{g:.1f}' for g in gap)}.")
+    return out
+
+
+def plot(rows, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), sharex=True)
+    for col, metric in enumerate(("si_sdr", "si_sdr_filtered", "wer")):
+        for row, masks in enumerate(("oracle", "dnn")):
+            ax = axes[row, col]
+            for device, values in means(rows, metric, masks).items():
+                ax.plot(SNRS, values, "o-", label=NAMES[device], lw=2.5 if device == "optim" else 1.2)
+                paper = PAPER.get((metric, masks), {}).get(device)
+                if paper is not None and device == "optim":
+                    ax.plot(SNRS, paper, "k--", lw=1, label="paper, Optim.")
+            label = {"si_sdr": "SI-SDR (dB), reference: speech image at mic 16",
+                     "si_sdr_filtered": "SI-SDR (dB), reference: beamformed speech",
+                     "wer": "WER (%)"}[metric]
+            ax.set_title(f"{masks} masks", fontsize=10)
+            ax.set_ylabel(label, fontsize=9)
+            ax.grid(alpha=0.3)
+            if row == 1:
+                ax.set_xlabel("input SNR on sub-array A (dB)")
+    axes[1, 0].legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "metrics_vs_snr.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def summarise(path, out: Path) -> str:
+    """Write ``summary.md`` and the plot into `out`; return the Markdown."""
+    rows = load(path)
+    mixtures = len({tuple(r[k] for k in ("speech_doa", "segment", "noise_doa", "noise", "snr_db")) for r in rows})
+    text = "\n\n".join([
+        f"# Enhancement: {mixtures} mixtures x 6 devices ({len(rows)} rows)",
+        "Each cell: ours (the paper's). SI-SDR in dB against the speech image at mic 16 (duration-weighted):",
+        table(rows, "si_sdr"),
+        "SI-SDR in dB against the beamformed speech image w^H x (only noise and artefacts count as error):",
+        table(rows, "si_sdr_filtered"),
+        "WER in % (Whisper base, word-weighted, clipped at 100 % per segment):",
+        table(rows, "wer"),
+        "Claim checks:\n" + "\n".join(claims(rows)),
+        f"![metrics]({plot(rows, out).name})",
+    ])
+    (out / "summary.md").write_text(text + "\n")
+    return text

@@ -1,0 +1,1 @@
+"""The paper's minimum WER over reference channels in simulation."""

@@ -1,0 +1,124 @@
+"""The minimum-WER table (per device, mask kind and SNR, beside the paper's) and the reference-strategy
+comparison (fixed mic 16, the estimated-output-SNR pick, the best reference), from ``results.csv``."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from armear_jax.metrics import weighted_mean
+from studies.enhancement.summary import NAMES, SNRS, load
+
+ARRAYS = ("optim", "stat_1", "stat_2", "stat_3", "stat_4")
+PAPER = {"oracle": {"optim": (7.06, 5.69, 5.34, 5.23), "stat_1": (14.70, 9.85, 7.89, 7.29),
+                    "stat_2": (13.59, 9.11, 7.49, 6.95), "stat_3": (13.99, 9.27, 7.68, 7.15),
+                    "stat_4": (11.81, 7.64, 6.27, 5.83)},
+         "dnn": {"optim": (13.16, 7.47, 5.62, 5.16), "stat_1": (25.58, 14.74, 9.33, 7.03),
+                 "stat_2": (23.37, 12.97, 8.25, 6.40), "stat_3": (25.53, 13.74, 8.76, 6.88),
+                 "stat_4": (24.40, 11.83, 7.04, 5.74)}}
+STRATEGIES = ("mic 16", "estimated SNR", "best (minimum WER)")
+
+
+def per_mixture(rows) -> dict[tuple, dict]:
+    """``{(mixture..., device, masks): {strategy: wer, "words": n, "best_reference": r}}`` over the 16 references."""
+    groups = defaultdict(list)
+    for r in rows:
+        groups[tuple(r[k] for k in ("speech_doa", "segment", "noise_doa", "noise", "snr_db", "device", "masks"))].append(r)
+    out = {}
+    for key, refs in groups.items():
+        wer = np.array([float(r["wer"]) for r in refs])
+        by_ref = {int(r["reference"]): float(r["wer"]) for r in refs}
+        picked = [int(r["reference"]) for r in refs if r["estimated_pick"] == "1"]
+        out[key] = {"mic 16": by_ref.get(16, np.nan), "estimated SNR": by_ref[picked[0]] if picked else np.nan,
+                    "best (minimum WER)": float(wer.min()), "words": float(refs[0]["words"]),
+                    "best_reference": int(refs[int(np.argmin(wer))]["reference"]), "complete": len(refs) == 16}
+    return out
+
+
+def mean(summary: dict, device: str, masks: str, snr: float, strategy: str) -> float:
+    cells = [v for k, v in summary.items() if k[5] == device and k[6] == masks and float(k[4]) == snr
+             and v["complete"] and not np.isnan(v[strategy])]
+    if not cells:
+        return float("nan")
+    return 100 * weighted_mean([c[strategy] for c in cells], [c["words"] for c in cells])
+
+
+def table(summary: dict) -> str:
+    lines = ["| masks | SNR (dB) | " + " | ".join(NAMES[d] for d in ARRAYS) + " |", "|---|---|" + "---|" * len(ARRAYS)]
+    for masks in ("oracle", "dnn"):
+        if not any(k[6] == masks for k in summary):
+            continue
+        for i, snr in enumerate(SNRS):
+            cells = [f"{mean(summary, d, masks, snr, STRATEGIES[2]):.1f} ({PAPER[masks][d][i]:.1f})" for d in ARRAYS]
+            lines.append(f"| {masks} | {snr:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def strategies(summary: dict, masks: str = "dnn") -> str:
+    lines = ["| device | SNR (dB) | " + " | ".join(STRATEGIES) + " | mic 16 is the best reference |",
+             "|---|---|---|---|---|---|"]
+    for d in ARRAYS:
+        for snr in SNRS:
+            cells = [mean(summary, d, masks, snr, s) for s in STRATEGIES]
+            at = [v for k, v in summary.items() if k[5] == d and k[6] == masks and float(k[4]) == snr and v["complete"]]
+            share = np.mean([v["mic 16"] <= v["best (minimum WER)"] for v in at]) * 100 if at else np.nan
+            lines.append(f"| {NAMES[d]} | {snr:g} | " + " | ".join(f"{c:.1f} %" for c in cells) + f" | {share:.0f} % |")
+    return "\n".join(lines)
+
+
+def claims(summary: dict) -> list[str]:
+    out = []
+    for masks in ("oracle", "dnn"):
+        if not any(k[6] == masks for k in summary):
+            continue
+        best = [min(ARRAYS, key=lambda d: np.nan_to_num(mean(summary, d, masks, snr, STRATEGIES[2]), nan=np.inf))
+                for snr in SNRS]
+        statics = [min(mean(summary, f"stat_{k}", masks, snr, STRATEGIES[2]) for k in (1, 2, 3, 4)) for snr in SNRS]
+        fixed = [mean(summary, "optim", masks, snr, "mic 16") for snr in SNRS]
+        beats = [f <= s for f, s in zip(fixed, statics)]
+        out.append(f"- {masks} masks: the lowest minimum WER is Optim.'s at {sum(b == 'optim' for b in best)} of 4 "
+                   f"SNRs ({', '.join(NAMES[b] for b in best)}); Optim. with mic 16 fixed is at or below the best "
+                   f"static array's minimum at {sum(beats)} of 4 SNRs ({', '.join(f'{f:.1f} vs {s:.1f} %' for f, s in zip(fixed, statics))}).")
+    return out
+
+
+def plot(summary: dict, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    masks_present = [m for m in ("oracle", "dnn") if any(k[6] == m for k in summary)]
+    fig, axes = plt.subplots(1, len(masks_present), figsize=(6 * len(masks_present), 4.2), squeeze=False)
+    for ax, masks in zip(axes[0], masks_present):
+        for d in ARRAYS:
+            ax.plot(SNRS, [mean(summary, d, masks, s, STRATEGIES[2]) for s in SNRS], "o-", label=f"{NAMES[d]}, min",
+                    lw=2.5 if d == "optim" else 1.2)
+        ax.plot(SNRS, [mean(summary, "optim", masks, s, "mic 16") for s in SNRS], "k:", label="Optim., mic 16")
+        ax.plot(SNRS, PAPER[masks]["optim"], "k--", lw=1, label="paper, Optim., min")
+        ax.set_xlabel("input SNR (dB)")
+        ax.set_ylabel("WER (%)")
+        ax.set_title(f"minimum WER over the 16 references, {masks} masks", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "min_wer_vs_snr.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def summarise(path, out: Path) -> str:
+    """Write ``summary.md`` and the plot into `out`; return the Markdown."""
+    summary = per_mixture(load(path))
+    mixtures = len({k[:5] for k in summary})
+    text = "\n\n".join([
+        f"# Minimum WER over the reference channels: {mixtures} mixtures x 5 arrays x 16 references",
+        "Word-weighted WER in %, each cell ours (the paper's):", table(summary),
+        "Reference strategies (DNN masks): fixed mic 16, the estimated-output-SNR pick, the best of the 16:",
+        strategies(summary), "Claim checks:\n" + "\n".join(claims(summary)),
+        f"![minimum WER]({plot(summary, out).name})"])
+    (out / "summary.md").write_text(text + "\n")
+    return text

@@ -1,0 +1,1 @@
+"""The paper's overall-system experiment (the whole pipeline) in simulation."""
