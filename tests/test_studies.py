@@ -182,7 +182,7 @@ def test_min_wer_summary_takes_the_minimum_over_the_references(tmp_path):
     text = min_wer_summary(_write(tmp_path / "results.csv", min_wer.FIELDS, rows), tmp_path)
     assert "| dnn | -5 | 5.0 (13.2) | 10.0 (25.6) |" in text
     assert "| Optim. | -5 | 15.0 % | 25.0 % | 5.0 % | 0 % |" in text  # mic 16, the estimated pick (7), the best
-    assert "the lowest minimum WER is Optim.'s at 4 of 4" in text
+    assert "Optim.'s minimum WER is the lowest (or tied) at 4 of 4 SNRs (Optim. vs the best static array: 5.0 vs 10.0 %" in text
 
 
 def test_overall_summary_counts_runs_and_improvements(tmp_path):

@@ -73,14 +73,16 @@ def claims(summary: dict) -> list[str]:
     for masks in ("oracle", "dnn"):
         if not any(k[6] == masks for k in summary):
             continue
-        best = [min(ARRAYS, key=lambda d: np.nan_to_num(mean(summary, d, masks, snr, STRATEGIES[2]), nan=np.inf))
-                for snr in SNRS]
-        statics = [min(mean(summary, f"stat_{k}", masks, snr, STRATEGIES[2]) for k in (1, 2, 3, 4)) for snr in SNRS]
+        minima = {d: [mean(summary, d, masks, snr, STRATEGIES[2]) for snr in SNRS] for d in ARRAYS}
+        statics = [min(minima[f"stat_{k}"][i] for k in (1, 2, 3, 4)) for i in range(len(SNRS))]
+        lowest = [minima["optim"][i] <= statics[i] for i in range(len(SNRS))]
         fixed = [mean(summary, "optim", masks, snr, "mic 16") for snr in SNRS]
         beats = [f <= s for f, s in zip(fixed, statics)]
-        out.append(f"- {masks} masks: the lowest minimum WER is Optim.'s at {sum(b == 'optim' for b in best)} of 4 "
-                   f"SNRs ({', '.join(NAMES[b] for b in best)}); Optim. with mic 16 fixed is at or below the best "
-                   f"static array's minimum at {sum(beats)} of 4 SNRs ({', '.join(f'{f:.1f} vs {s:.1f} %' for f, s in zip(fixed, statics))}).")
+        pairs = ", ".join(f"{o:.1f} vs {s:.1f} %" for o, s in zip(minima["optim"], statics))
+        out.append(f"- {masks} masks: Optim.'s minimum WER is the lowest (or tied) at {sum(lowest)} of 4 SNRs "
+                   f"(Optim. vs the best static array: {pairs}); Optim. with mic 16 fixed is at or below the best "
+                   f"static array's minimum at {sum(beats)} of 4 SNRs "
+                   f"({', '.join(f'{f:.1f} vs {s:.1f} %' for f, s in zip(fixed, statics))}).")
     return out
 
 
