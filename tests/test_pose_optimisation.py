@@ -31,11 +31,12 @@ def test_gradient_through_the_whole_chain_matches_finite_differences(setting):
     scene64 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
                                      scene)
     q = jnp.asarray(A.named_pose("home") + np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.15, 0.05]))
-    grad = jax.grad(lambda q: O.score_pose(model, q, scene64))(q)
+    score = jax.jit(lambda q: O.score_pose(model, q, scene64))  # one compilation for the 14 evaluations
+    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene64)))(q)
     assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.linalg.norm(grad)) > 1e-3
     for i in range(7):
         e = jnp.zeros(7).at[i].set(1e-5)
-        fd = (O.score_pose(model, q + e, scene64) - O.score_pose(model, q - e, scene64)) / 2e-5
+        fd = (score(q + e) - score(q - e)) / 2e-5
         np.testing.assert_allclose(float(grad[i]), float(fd), rtol=2e-3, atol=2e-4)
 
 
@@ -53,11 +54,12 @@ def test_free_field_moving_sub_array_d_closer_raises_the_predicted_sinr():
     scene = O.pose_scene(world.scene, order=0)  # direct paths only; the late field of an almost anechoic room
     model = A.build_arm()
     face = np.asarray(world.face)
+    score = jax.jit(lambda q: O.score_pose(model, q, scene))
     scores = []
     for reach in (0.6, 0.75, 0.9):  # the end effector ever nearer the face along the shoulder-face line
         plan = A.listening_pose(model, face, _look(face), spec=A.ListeningSpec(reach=reach))
         assert plan.status == "ok", plan.reason
-        scores.append(float(O.score_pose(model, jnp.asarray(plan.q, jnp.float32), scene)))
+        scores.append(float(score(jnp.asarray(plan.q, jnp.float32))))
     assert scores[0] < scores[1] < scores[2], scores
 
 
@@ -148,10 +150,10 @@ def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
     objective = O.rendered_objective(world.scene, scene, speech, seconds=1.0, order=1)
     qs = jnp.asarray(np.stack([A.named_pose(n) for n in ("home", "retract")]), jnp.float32)
     batched = np.asarray(jax.jit(jax.vmap(lambda q: O.rendered_si_sdr(model, q, objective)))(qs))
-    single = float(O.rendered_si_sdr(model, qs[0], objective))
+    single = float(jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))(qs[0]))
     np.testing.assert_allclose(batched[0], single, atol=0.05)
     assert np.all(np.isfinite(batched)) and np.all(batched > 0.0)  # oracle MVDR beats 0 dB input
-    grad = jax.grad(lambda q: O.rendered_si_sdr(model, q, objective))(qs[0])
+    grad = jax.jit(jax.grad(lambda q: O.rendered_si_sdr(model, q, objective)))(qs[0])
     assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.abs(grad).max()) > 0
     with pytest.raises(ValueError, match="samples"):
         O.rendered_objective(world.scene, scene, speech[:100], seconds=1.0)
@@ -160,8 +162,8 @@ def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
 def test_body_shadowing_is_optional_and_differentiable(setting):
     world, scene, model, _ = setting
     q = jnp.asarray(A.named_pose("home"), jnp.float32)
-    plain = float(O.score_pose(model, q, scene))
-    shadowed = float(O.score_pose(model, q, scene, shadowing=True))
+    plain = float(jax.jit(lambda q: O.score_pose(model, q, scene))(q))  # jitted: eager dispatch took a minute
+    shadowed = float(jax.jit(lambda q: O.score_pose(model, q, scene, shadowing=True))(q))
     assert np.isfinite(shadowed) and shadowed != plain
-    grad = jax.grad(lambda q: O.score_pose(model, q, scene, shadowing=True))(q)
+    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene, shadowing=True)))(q)
     assert np.all(np.isfinite(np.asarray(grad)))
