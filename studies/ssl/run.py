@@ -22,10 +22,12 @@ FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "w
 NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
 GRIDS = {
     "quick": dict(speech=(0.0, 60.0, 120.0, 180.0, 240.0, 300.0), noise=(30.0, 150.0, 270.0),
-                  kinds=("vacuum_pump", "drill", "engine"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
+                  kinds=("drill", "compressed_air", "mine_noise"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
     "paper": dict(speech=tuple(float(d) for d in range(0, 360, 20)), noise=tuple(float(d) for d in range(10, 360, 20)),
                   kinds=NOISES, snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=7),  # 7: coprime with the 6 noise types
 }
+# The quick grid takes the three broadband noises: against the low-frequency ones (vacuum pump, engine) every
+# method finds the talker at every SNR, so they show no trend (studies/ssl/README.md).
 SECONDS = 3.0  # the paper's three-second segment
 
 
