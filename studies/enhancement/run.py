@@ -319,10 +319,32 @@ def _asr_available(asr: bool) -> bool:
     return True
 
 
-def group_done(store, group: Group, snrs, masks_of=lambda device: ("none",) if device == "shotgun"
-               else ("oracle", "dnn"), extra=()) -> bool:
-    return all(store.done(group.speech_doa, seg, group.noise_doa, group.noise, snr, device, masks, *extra)
-               for seg in group.segments for snr in snrs for device in DEVICES for masks in masks_of(device))
+def group_done(store, group: Group, snrs) -> bool:
+    """Whether every row of `group` (each device, its mask kinds, each segment and SNR) is in `store`."""
+    return all(store.done(group.speech_doa, seg, group.noise_doa, group.noise, snr, device, masks)
+               for seg in group.segments for snr in snrs for device in DEVICES
+               for masks in (("none",) if device == "shotgun" else ("oracle", "dnn")))
+
+
+def run_groups(todo: list[Group], done, work) -> None:
+    """`work(group)` (returns the rows it wrote) for every group of `todo` that is not `done(group)`, printing
+    progress with an ETA; a group whose devices cannot be built (RuntimeError) is skipped with the reason."""
+    start, ran, written = time.perf_counter(), 0, 0
+    for k, group in enumerate(todo):
+        label = f"[{k + 1}/{len(todo)}] speech {group.speech_doa:g}, noise {group.noise_doa:g} {group.noise}"
+        if done(group):
+            print(f"{label}: done earlier", flush=True)
+            continue
+        t = time.perf_counter()
+        try:
+            written += work(group)
+        except RuntimeError as error:
+            print(f"{label}: skipped ({error})", flush=True)
+            continue
+        ran += 1
+        elapsed = time.perf_counter() - start
+        print(f"{label}: {time.perf_counter() - t:.1f} s, {written} rows (elapsed {elapsed / 60:.1f} min, "
+              f"ETA {elapsed / ran * (len(todo) - k - 1) / 60:.1f} min)", flush=True)
 
 
 def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | None = None) -> Path:
@@ -332,21 +354,5 @@ def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | No
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo = groups(grid)[:limit]
     study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch)
-    start, written, ran = time.perf_counter(), 0, 0
-    for k, group in enumerate(todo):
-        label = f"[{k + 1}/{len(todo)}] speech {group.speech_doa:g}, noise {group.noise_doa:g} {group.noise}"
-        if group_done(store, group, group.snrs):
-            print(f"{label}: done earlier", flush=True)
-            continue
-        t = time.perf_counter()
-        try:
-            written += run_group(study, group, store, group.snrs)
-        except RuntimeError as error:
-            print(f"{label}: skipped ({error})", flush=True)
-            continue
-        ran += 1
-        elapsed = time.perf_counter() - start
-        print(f"{label}: {time.perf_counter() - t:.1f} s, {written} rows (elapsed {elapsed / 60:.1f} min, "
-              f"ETA {elapsed / ran * (len(todo) - k - 1) / 60:.1f} min)", flush=True)
+    run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))
     return store.path
-

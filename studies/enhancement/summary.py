@@ -133,8 +133,14 @@ def plot(rows, out: Path) -> Path:
             if row == 1:
                 ax.set_xlabel("input SNR on sub-array A (dB)")
     axes[1, 0].legend(fontsize=8)
+    return save_figure(fig, out / "metrics_vs_snr.png")
+
+
+def save_figure(fig, path: Path) -> Path:
+    """Lay out, write (110 dpi) and close `fig`; returns `path`."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
-    path = out / "metrics_vs_snr.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

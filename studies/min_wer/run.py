@@ -13,7 +13,6 @@ transcriptions) needs Whisper on a GPU.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from studies.enhancement import run as E
@@ -52,23 +51,10 @@ def run(grid: str, out: Path, batch: int = 10, limit: int | None = None) -> Path
     study = E.Study(E._asr_available(True), segments=sorted({s for g in todo for s in g.segments}), batch=batch)
     if study.transcriber is None:
         raise SystemExit("the minimum-WER study needs Whisper: pip install -e '.[asr]' and armear fetch-models")
-    start, ran, written = time.perf_counter(), 0, 0
-    for k, group in enumerate(todo):
-        label = f"[{k + 1}/{len(todo)}] speech {group.speech_doa:g}, noise {group.noise_doa:g} {group.noise}"
-        done = all(store.done(group.speech_doa, seg, group.noise_doa, group.noise, snr, device, kind, r)
-                   for seg in group.segments for snr in group.snrs for device in E.ARRAYS for kind in masks
-                   for r in range(1, 17))
-        if done:
-            print(f"{label}: done earlier", flush=True)
-            continue
-        t = time.perf_counter()
-        try:
-            written += run_group(study, group, store, masks)
-        except RuntimeError as error:
-            print(f"{label}: skipped ({error})", flush=True)
-            continue
-        ran += 1
-        elapsed = time.perf_counter() - start
-        print(f"{label}: {time.perf_counter() - t:.0f} s, {written} rows (elapsed {elapsed / 60:.1f} min, "
-              f"ETA {elapsed / ran * (len(todo) - k - 1) / 60:.1f} min)", flush=True)
+
+    def done(g: E.Group) -> bool:
+        return all(store.done(g.speech_doa, seg, g.noise_doa, g.noise, snr, device, kind, r) for seg in g.segments
+                   for snr in g.snrs for device in E.ARRAYS for kind in masks for r in range(1, 17))
+
+    E.run_groups(todo, done, lambda g: run_group(study, g, store, masks))
     return store.path

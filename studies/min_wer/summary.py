@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.metrics import weighted_mean
-from studies.enhancement.summary import NAMES, SNRS, load
+from studies.enhancement.summary import NAMES, SNRS, load, save_figure
 
 ARRAYS = ("optim", "stat_1", "stat_2", "stat_3", "stat_4")
 PAPER = {"oracle": {"optim": (7.06, 5.69, 5.34, 5.23), "stat_1": (14.70, 9.85, 7.89, 7.29),
@@ -105,11 +105,7 @@ def plot(summary: dict, out: Path) -> Path:
         ax.set_title(f"minimum WER over the 16 references, {masks} masks", fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "min_wer_vs_snr.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "min_wer_vs_snr.png")
 
 
 def summarise(path, out: Path) -> str:

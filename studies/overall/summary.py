@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.metrics import weighted_mean
-from studies.enhancement.summary import load
+from studies.enhancement.summary import load, save_figure
 
 SNRS = (-5.0, 0.0, 5.0, 10.0)
 
@@ -69,11 +69,7 @@ def plot(rows, out: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(title="SNR", fontsize=8)
-    fig.tight_layout()
-    path = out / "improvement.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "improvement.png")
 
 
 def summarise(path, out: Path) -> str:
