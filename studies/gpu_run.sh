@@ -7,6 +7,15 @@ set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
 export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable  # no EGL there; nothing here renders
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+python - <<'PY'  # the cuDNN and scan maskers at the SSL study's batch shape (1,024 sequences x 375 frames)
+import dataclasses, jax, numpy as np
+from armear_jax import mask_net
+config, variables = mask_net.load_mask_net()
+x = jax.random.normal(jax.random.PRNGKey(0), (1024, 257, 375)) + 1j * jax.random.normal(jax.random.PRNGKey(1), (1024, 257, 375))
+masks = {b: np.asarray(jax.jit(lambda v, s: mask_net.predict_masks(dataclasses.replace(config, backend=b), v, s))(variables, x))
+         for b in ("cudnn", "scan")}
+print("masker cudnn vs scan at [1024, 257, 375]: max |diff|", float(np.abs(masks["cudnn"] - masks["scan"]).max()))
+PY
 start=$(date +%s)
 if [ "${STUDY:-ssl}" = ssl ]; then
   mkdir -p "$OUT/ssl_paper"

@@ -167,6 +167,7 @@ class Enhancer:
         from armear_jax import mask_net
 
         config, variables = mask_net.load_mask_net(weights)
+        config = dataclasses.replace(config, backend="scan")  # as studies.ssl.run.SCAN_ONLY says
 
         def one(speech, noise, every_reference: bool):
             n = speech.shape[-1]

@@ -12,6 +12,7 @@ source position (order 6 + the diffuse tail, RT60 0.4 s) and mixed per case, so 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -29,6 +30,10 @@ GRIDS = {
 # The quick grid takes the three broadband noises: against the low-frequency ones (vacuum pump, engine) every
 # method finds the talker at every SNR, so they show no trend (studies/ssl/README.md).
 SECONDS = 3.0  # the paper's three-second segment
+# SCAN_ONLY: the studies run the masker on the scan backend on every machine. The first GPU run of the paper grid
+# (cuDNN backend, 1,024 sequences per call) gave DNN-mask azimuths that CPU reruns of the same mixtures do not
+# reproduce (they matched plain SRP-PHAT, as if the masks were empty), while the oracle and plain rows agreed;
+# gpu_run.sh now compares the two backends at that shape before a study.
 
 
 def _error(estimate, truth):
@@ -180,6 +185,7 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
     store = ResultStore(out / "results.csv", FIELDS, key_size=5)
     images = Images()
     config, variables = mask_net.load_mask_net()
+    config = dataclasses.replace(config, backend="scan")  # see SCAN_ONLY
     predict = jax.jit(partial(mask_net.predict_masks, config))
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
     every = GRIDS[grid]["pra_every"]

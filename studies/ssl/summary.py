@@ -16,6 +16,10 @@ def load(path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _pct(value: float, digits: int = 1) -> str:
+    return "–" if np.isnan(value) else f"{value:.{digits}f} %"
+
+
 def _rate(rows, column: str) -> tuple[float, int]:
     errors = np.array([float(r[column]) for r in rows if r[column] != ""])
     return (float(np.mean(errors <= 15.0) * 100) if errors.size else float("nan")), int(errors.size)
@@ -31,8 +35,8 @@ def table(rows) -> str:
         dnn, _ = _rate([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")
         plain, _ = _rate([r for r in at if r["masks"] == "oracle"], "plain_error_deg")
         pra, n_pra = _rate([r for r in at if r["masks"] == "oracle"], "pra_error_deg")
-        lines.append(f"| {snr:g} | {oracle:.1f} % | {PAPER['oracle'].get(snr, float('nan')):.2f} % | {dnn:.1f} % | "
-                     f"{PAPER['dnn'].get(snr, float('nan')):.2f} % | {plain:.1f} % | {pra:.1f} % ({n_pra}) | {n} |")
+        lines.append(f"| {snr:g} | {_pct(oracle)} | {PAPER['oracle'].get(snr, float('nan')):.2f} % | {_pct(dnn)} | "
+                     f"{PAPER['dnn'].get(snr, float('nan')):.2f} % | {_pct(plain)} | {_pct(pra)} ({n_pra}) | {n} |")
     return "\n".join(lines)
 
 
@@ -44,7 +48,7 @@ def by_direction(rows) -> str:
     for masks in ("oracle", "dnn"):
         cells = [_rate([r for r in rows if float(r["speech_doa"]) == d and r["masks"] == masks],
                        "whitened_error_deg")[0] for d in doas]
-        lines.append(f"| {masks} | " + " | ".join(f"{c:.0f} %" for c in cells) + " |")
+        lines.append(f"| {masks} | " + " | ".join(_pct(c, 0) for c in cells) + " |")
     return "\n".join(lines)
 
 
@@ -58,7 +62,7 @@ def by_noise(rows) -> str:
                  _rate([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")[0],
                  _rate([r for r in at if r["masks"] == "oracle"], "plain_error_deg")[0],
                  _rate([r for r in at if r["masks"] == "oracle"], "pra_error_deg")[0]]
-        lines.append(f"| {kind} | " + " | ".join(f"{c:.1f} %" for c in cells) + " |")
+        lines.append(f"| {kind} | " + " | ".join(_pct(c) for c in cells) + " |")
     return "\n".join(lines)
 
 
