@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
             mark = recorder.frames_written
             sd.play(played[:, None], samplerate=args.samplerate, device=out_index, mapping=[args.output_channel],
                     blocking=True)
-            time.sleep(args.tail)
-            audio = recorder.take(mark, (recorder.frames_written - mark) / args.samplerate)
+            # the chirp and the tail from the mark, waiting until the stream has delivered them: counting the
+            # frames written by the time play() returns raced the capture thread under load
+            audio = recorder.take(mark, len(played) / args.samplerate + args.tail)
     except (ValueError, ImportError, OverrunError, TimeoutError) as error:
         print(f"armear calibrate: {error}")
         return 1
