@@ -168,15 +168,16 @@ def save_mask_net(path, config: MaskNetConfig, variables, card: dict | None = No
         tmp.replace(target)
 
 
-def load_mask_net(path=None) -> tuple[MaskNetConfig, dict]:
-    """(config, variables) from `path` (default: the shipped ``small`` weights) and its ``.json``."""
+def load_mask_net(path=None, backend: str = "auto") -> tuple[MaskNetConfig, dict]:
+    """(config, variables) from `path` (default: the shipped ``small`` weights) and its ``.json``; `backend`
+    ("auto", "scan" or "cudnn") is the config's LSTM backend, as in `MaskNetConfig`."""
     path = _default_weights() if path is None else Path(path)
     meta_path = path.with_suffix(".json")
     if not path.is_file() or not meta_path.is_file():
         raise FileNotFoundError(f"mask network weights {path} or their config {meta_path} are missing; train one "
                                 "with `armear train --config small --workdir DIR` and pass DIR/mask_net.msgpack.")
     meta = json.loads(meta_path.read_text())
-    config = MaskNetConfig(**{**meta["config"], "backend": "auto"})
+    config = MaskNetConfig(**{**meta["config"], "backend": backend})
     template = init_mask_net(config, jax.random.PRNGKey(0))
     try:
         variables = serialization.from_bytes(template, path.read_bytes())

@@ -70,6 +70,10 @@ class NoiseSource:
     axis: tuple[float, float, float] | None = None
     pattern: Directivity = LOUDSPEAKER
 
+    def facing(self) -> tuple[float, float, float]:
+        """The loudspeaker's axis: `axis`, or toward the base (a point source only)."""
+        return self.axis if self.axis is not None else _facing_base(self.position)
+
     def __post_init__(self):
         if self.kind not in NOISE_TYPES:
             raise ValueError(f"`kind` must be one of {NOISE_TYPES}; got {self.kind!r}.")
@@ -209,8 +213,7 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
                                     for c in range(mics.shape[0])])
                 noise_image = noise_image + diffuse_noise(k, mics, n, sample_rate, signals=jnp.asarray(signals))
             else:
-                axis = jnp.asarray(source.axis if source.axis is not None else _facing_base(source.position),
-                                   jnp.float32)
+                axis = jnp.asarray(source.facing(), jnp.float32)
                 signal = jnp.asarray(industrial_noise(source.kind, n, source.seed, sample_rate))
                 noise_image = noise_image + render_images(
                     room, jnp.asarray(source.position, jnp.float32), mics, signal, k, rir_length, scene.order,

@@ -131,13 +131,13 @@ class Renderer:
         """The talker's image at every device, zero-padded to the longest segment: ``{name: [C, N]}``."""
         key = (speech_doa, segment)
         if key not in self._speech_images:
-            if len(self._speech_images) >= 6 * len(self.speech):
-                self._speech_images.clear()  # one speech DoA at a time
+            if len(self._speech_images) >= len(self.speech):
+                self._speech_images.clear()  # one speech DoA (its segments) at a time
             position = self.face(speech_doa)
             padded = np.zeros(self.n, np.float32)
             padded[: len(self.speech[segment][0])] = self.speech[segment][0]
-            self._speech_images[key] = {name: self._image(device, position, padded, -position * [1, 1, 0] /
-                                                          np.linalg.norm(position[:2]), 1 + int(speech_doa))
+            axis = self.R.Talker(tuple(position)).facing()  # toward the base
+            self._speech_images[key] = {name: self._image(device, position, padded, axis, 1 + int(speech_doa))
                                         for name, device in self.devices(speech_doa).items()}
         return self._speech_images[key]
 
@@ -145,7 +145,7 @@ class Renderer:
         """The noise loudspeaker's image at every device (one noise segment per type): ``{name: [C, N]}``."""
         position = np.asarray(self.R.position_from_doa(noise_doa, NOISE_DISTANCE, NOISE_HEIGHT), float)
         signal = self.R.industrial_noise(noise, self.n, 0)
-        axis = -position * [1, 1, 0] / np.linalg.norm(position[:2])
+        axis = self.R.NoiseSource(noise, tuple(position)).facing()
         return {name: self._image(device, position, signal, axis, 1000 + int(noise_doa) * 7 + NOISES.index(noise))
                 for name, device in self.devices(speech_doa).items()}
 
@@ -166,8 +166,7 @@ class Enhancer:
         import armear_jax as aj
         from armear_jax import mask_net
 
-        config, variables = mask_net.load_mask_net(weights)
-        config = dataclasses.replace(config, backend="scan")  # as studies.ssl.run.SCAN_ONLY says
+        config, variables = mask_net.load_mask_net(weights, backend="scan")  # as studies.ssl.run.SCAN_ONLY says
 
         def one(speech, noise, every_reference: bool):
             n = speech.shape[-1]

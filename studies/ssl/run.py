@@ -12,7 +12,6 @@ source position (order 6 + the diffuse tail, RT60 0.4 s) and mixed per case, so 
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
@@ -184,8 +183,7 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
 
     store = ResultStore(out / "results.csv", FIELDS, key_size=5)
     images = Images()
-    config, variables = mask_net.load_mask_net()
-    config = dataclasses.replace(config, backend="scan")  # see SCAN_ONLY
+    config, variables = mask_net.load_mask_net(backend="scan")  # see SCAN_ONLY
     predict = jax.jit(partial(mask_net.predict_masks, config))
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
     every = GRIDS[grid]["pra_every"]
