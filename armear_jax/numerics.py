@@ -100,9 +100,17 @@ def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
     solves run in one jitted program). No pivoting is needed: every Schur complement of an
     HPD matrix is HPD, so each pivot is real and positive; load the matrix (`diagonal_load`)
     so this holds in finite precision.
+
+    Reverse mode is implicit (``B̄ = A^-T X̄``, ``Ā = -B̄ Xᵀ``: one more solve) rather than through
+    the C unrolled steps, which made a gradient about 70 times the cost of the solve.
+    Forward mode (`jax.jvp`) is not defined.
     """
     if a.shape[-1] != a.shape[-2] or a.shape[:-1] != b.shape[:-1]:
         raise ValueError(f"need A [..., C, C] and B [..., C, K]; got {tuple(a.shape)} and {tuple(b.shape)}.")
+    return _solve(a, b)
+
+
+def _gauss_jordan(a: jax.Array, b: jax.Array) -> jax.Array:
     c = a.shape[-1]
     augmented = jnp.concatenate([a, b], axis=-1)  # [..., C, C + K]
     eye = jnp.eye(c, dtype=a.dtype)
@@ -111,6 +119,25 @@ def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
         factor = augmented[..., :, k : k + 1] - jnp.broadcast_to(eye[:, k : k + 1], augmented.shape[:-1] + (1,))
         augmented = augmented - factor * pivot_row  # zero column k off the pivot, row k becomes the pivot row
     return augmented[..., :, c:]
+
+
+@jax.custom_vjp
+def _solve(a: jax.Array, b: jax.Array) -> jax.Array:
+    return _gauss_jordan(a, b)
+
+
+def _solve_forward(a, b):
+    x = _gauss_jordan(a, b)
+    return x, (a, x)
+
+
+def _solve_backward(residuals, x_bar):
+    a, x = residuals  # X = A^-1 B, so dX = A^-1 (dB - dA X); JAX's cotangents transpose without conjugation
+    b_bar = _gauss_jordan(jnp.swapaxes(a, -1, -2), x_bar)  # Aᵀ = conj(A) is HPD too
+    return -b_bar @ jnp.swapaxes(x, -1, -2), b_bar
+
+
+_solve.defvjp(_solve_forward, _solve_backward)
 
 
 def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:

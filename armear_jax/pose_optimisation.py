@@ -12,6 +12,15 @@ bin a K x K solve (Woodbury), which makes the proxy optimistic at low frequencie
 The sensor floor ε is a fixed share of the noise power on sub-array A, which sits on the base and
 does not move, so a pose cannot "win" by leaving the noise behind at every mic.
 
+A second, distortion-aware proxy (``objective="sdr"``) models what limits the rendered MVDR: the late
+reverberant speech, which no 32 ms filter can keep distortionless. Its speech SCM is
+``Φ_XX = s(f) (h hᴴ + λ Γ)`` and its noise SCM ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + λ Σ_k n_k(f) Γ + σ² I``, with
+λ Sabine's diffuse power, Γ the diffuse (sinc) coherence of the mics and σ² the sensor floor. The Souden
+MVDR ``w`` of these SCMs at the reference mic then leaves speech distortion ``(w - u)ᴴ Φ_XX (w - u)`` and
+residual noise ``wᴴ Φ_BB w`` (u: the reference's unit vector); the score is the broadband ratio of the
+reference's speech power to their sum, in dB, the model's SDR against the reverberant image at the
+reference (what SI-SDR measures). It takes a C x C solve per bin.
+
 `optimise_pose` runs Adam on ``-score + penalties`` from several starts at once (`jax.vmap`):
 joint limits by reparametrisation (``q = mid + half tanh z``), squared-hinge penalties on the
 `arm.clearances` (self-collision, table, walls, floor, stand-off to the face, workspace) and,
@@ -33,13 +42,15 @@ import optax
 
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
-from armear_jax.numerics import solve_hermitian_pd
+from armear_jax.beamforming import LOADING, REFERENCE_MIC, mvdr_weights
+from armear_jax.numerics import safe_norm, solve_hermitian_pd
 from armear_jax.room.propagation import Shadowing, transfer_function
 from armear_jax.room.shoebox import Room
+from armear_jax.steering import SPEED_OF_SOUND
 from armear_jax.stft import SAMPLE_RATE
 
 __all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "RenderedObjective", "rendered_objective",
-           "rendered_si_sdr", "proxy_of_positions", "OptimiseConfig", "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
+           "rendered_si_sdr", "proxy_of_positions", "predicted_distortion", "OBJECTIVES", "OptimiseConfig", "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
 
 SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
 
@@ -52,8 +63,12 @@ class PoseScene(eqx.Module):
       talker: ``[3]`` the talker's mouth; noises ``[K, 3]`` the noise sources.
       speech_psd: ``[F]`` the talker's power per bin; noise_psd ``[K, F]`` each noise's, both at the
         sources and scaled so that the paper's SNR holds on sub-array A.
-      floor: ``[F]`` spatially white noise power per mic and bin: the noises' late reverberation plus sensor noise.
-      freqs: the bins (Hz), a concrete tuple; order: image-source order.
+      floor: ``[F]`` spatially white noise power per mic and bin: the noises' late reverberation plus sensor noise
+        (the SINR proxy's ε).
+      sensor: ``[F]`` the sensor noise alone (the SDR proxy's σ²); late: ``[]`` Sabine's diffuse power λ per
+        unit source power (direct path at 1 m = 1), the late field of every source in the SDR proxy.
+      freqs: the bins (Hz), a concrete tuple; order: image-source order; reference: the 0-based reference
+        mic of the SDR proxy (default mic 16).
     """
 
     room: Room
@@ -62,8 +77,11 @@ class PoseScene(eqx.Module):
     speech_psd: jax.Array
     noise_psd: jax.Array
     floor: jax.Array
+    sensor: jax.Array
+    late: jax.Array
     freqs: tuple[float, ...] = eqx.field(static=True)
     order: int = eqx.field(static=True)
+    reference: int = eqx.field(static=True, default=REFERENCE_MIC)
 
 
 def _band_power(signal: np.ndarray, freqs, sample_rate: float) -> np.ndarray:
@@ -106,9 +124,11 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     noise_power = float(np.sum(noise_psd[:, :, None] * np.abs(g) ** 2))
     noise_psd = noise_psd * speech_power / noise_power / 10 ** (scene.snr_db / 10)
     sensor = np.sum(noise_psd[:, :, None] * np.abs(g) ** 2, axis=(0, 2)) / 4 * 10 ** (floor_db / 10)
-    floor = sensor + np.sum(noise_psd, axis=0) * _diffuse_power(room)
-    return PoseScene(room, talker, noises, jnp.asarray(speech_psd, jnp.float32), jnp.asarray(noise_psd, jnp.float32),
-                     jnp.asarray(floor, jnp.float32), tuple(float(f) for f in freqs), int(order))
+    late = _diffuse_power(room)
+    floor = sensor + np.sum(noise_psd, axis=0) * late
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(floor), f32(sensor), f32(late),
+                     tuple(float(f) for f in freqs), int(order))
 
 
 def _diffuse_power(room: Room) -> float:
@@ -139,10 +159,50 @@ def _sinr(scene: PoseScene, mics: jax.Array, **patterns) -> jax.Array:
     return scene.speech_psd.astype(floor.dtype) * jnp.maximum(energy - correction, 0.0) / floor
 
 
-def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = False) -> jax.Array:
-    """Speech-weighted mean narrow-band MVDR output SINR in dB for joint angles `q` ``[7]``; differentiable.
+def _diffuse_coherence(mics: jax.Array, freqs) -> jax.Array:
+    """Spherically diffuse coherence ``Γ_cd(f) = sinc(2 f |r_c - r_d| / c)``: ``[C, 3] -> [F, C, C]`` (grad-safe)."""
+    distance = safe_norm(mics[:, None, :] - mics[None, :, :], axis=-1)  # [C, C]
+    f = jnp.asarray(freqs, mics.dtype)
+    return jnp.sinc(2.0 * f[:, None, None] * distance[None] / SPEED_OF_SOUND)
 
-    `shadowing` lets the arm's own link capsules at `q` shadow the paths (`room.Shadowing`).
+
+def _model_scms(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Array, jax.Array]:
+    """The SDR proxy's model SCMs ``(Φ_XX, Φ_BB)``, each ``[F, C, C]`` (see the module docstring)."""
+    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, **patterns)  # [F, C]
+    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order, **patterns))(
+        scene.noises)  # [K, F, C]
+    dtype, cast = h.real.dtype, (lambda x: x.astype(h.dtype))  # noqa: E731  (strict promotion: explicit casts)
+    gamma = _diffuse_coherence(mics, scene.freqs).astype(dtype)  # [F, C, C] real
+    speech, noise, late = scene.speech_psd.astype(dtype), scene.noise_psd.astype(dtype), scene.late.astype(dtype)
+    phi_xx = cast(speech)[:, None, None] * jnp.einsum("fc,fd->fcd", h, jnp.conj(h)) + cast(
+        (speech * late)[:, None, None] * gamma)
+    direct = jnp.einsum("kf,kfc,kfd->fcd", cast(noise), g, jnp.conj(g))
+    white = scene.sensor.astype(dtype)[:, None, None] * jnp.eye(mics.shape[0], dtype=dtype)[None]
+    phi_bb = direct + cast((late * jnp.sum(noise, axis=0))[:, None, None] * gamma + white)
+    return phi_xx, phi_bb
+
+
+def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = REFERENCE_MIC,
+                         loading: float = LOADING):
+    """The Souden MVDR's target power, speech distortion and residual noise per bin, each ``[F]``.
+
+    ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target ``Φ_XX[r, r]``, distortion
+    ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX the distortion is zero and
+    target / noise is the narrow-band output SINR.
+    """
+    w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
+    error = w - jax.nn.one_hot(reference, w.shape[-1], dtype=w.dtype)[None]
+    quadratic = lambda v, phi: jnp.real(jnp.einsum("fc,fcd,fd->f", jnp.conj(v), phi, v))  # noqa: E731
+    return jnp.real(phi_xx[:, reference, reference]), quadratic(error, phi_xx), quadratic(w, phi_bb)
+
+
+def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = False,
+               objective: str = "sinr") -> jax.Array:
+    """A pose's predicted MVDR quality in dB for joint angles `q` ``[7]``; differentiable.
+
+    `objective` "sinr": the speech-weighted mean narrow-band output SINR (rank-1 speech); "sdr": the
+    distortion-aware broadband SDR at the scene's reference mic (late speech modelled). `shadowing` lets
+    the arm's own link capsules at `q` shadow the paths (`room.Shadowing`).
     """
     frames = forward_kinematics(arm, q)
     patterns = {}
@@ -150,23 +210,32 @@ def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = 
         dtype = scene.talker.dtype
         patterns["shadowing"] = Shadowing(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
                                           jnp.asarray(arm.capsule_radius, dtype))
-    return proxy_of_positions(frames.mic_positions, scene, **patterns)
+    return proxy_of_positions(frames.mic_positions, scene, objective, **patterns)
 
 
-def proxy_of_positions(mics: jax.Array, scene: PoseScene, **patterns) -> jax.Array:
+OBJECTIVES = ("sinr", "sdr")
+
+
+def proxy_of_positions(mics: jax.Array, scene: PoseScene, objective: str = "sinr", **patterns) -> jax.Array:
     """The same score for any omni mics ``[C, 3]`` (e.g. a fixed array), in dB."""
-    sinr = _sinr(scene, mics.astype(scene.talker.dtype), **patterns)
-    return jnp.sum(scene.speech_psd / jnp.sum(scene.speech_psd) * 10.0 * jnp.log10(sinr + 1e-12))
+    mics = mics.astype(scene.talker.dtype)
+    if objective == "sinr":
+        sinr = _sinr(scene, mics, **patterns)
+        return jnp.sum(scene.speech_psd / jnp.sum(scene.speech_psd) * 10.0 * jnp.log10(sinr + 1e-12))
+    if objective == "sdr":
+        target, distortion, noise = predicted_distortion(*_model_scms(scene, mics, **patterns), scene.reference)
+        return 10.0 * jnp.log10(jnp.sum(target) / (jnp.sum(distortion + noise) + 1e-12 * jnp.sum(target)))
+    raise ValueError(f"`objective` must be one of {OBJECTIVES}; got {objective!r}.")
 
 
-def score_poses(arm: ArmModel, qs: jax.Array, scene: PoseScene) -> jax.Array:
+def score_poses(arm: ArmModel, qs: jax.Array, scene: PoseScene, objective: str = "sinr") -> jax.Array:
     """`score_pose` of a batch ``[S, 7] -> [S]`` (vmapped, jitted)."""
-    return _score_batch(arm, jnp.asarray(qs, arm.chain.body_pos.dtype), scene)
+    return _score_batch(arm, jnp.asarray(qs, arm.chain.body_pos.dtype), scene, objective)
 
 
-@functools.partial(jax.jit, static_argnames=())
-def _score_batch(arm, qs, scene):
-    return jax.vmap(lambda q: score_pose(arm, q, scene))(qs)
+@functools.partial(jax.jit, static_argnames=("objective",))
+def _score_batch(arm, qs, scene, objective):
+    return jax.vmap(lambda q: score_pose(arm, q, scene, objective=objective))(qs)
 
 
 class RenderedObjective(eqx.Module):
@@ -241,6 +310,7 @@ class OptimiseConfig:
       slack: extra clearance the penalties ask for beyond `Margins`, so the final check passes.
       face_in_view_deg: if set, the face must stay within this angle of the wrist camera's axis.
       seed: random starts.
+      objective: the score maximised, "sinr" or "sdr" (`score_pose`).
     """
 
     starts: int = 16
@@ -250,6 +320,11 @@ class OptimiseConfig:
     slack: float = 0.02
     face_in_view_deg: float | None = None
     seed: int = 0
+    objective: str = "sinr"
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"`objective` must be one of {OBJECTIVES}; got {self.objective!r}.")
 
 
 class OptimisedPose(NamedTuple):
@@ -300,7 +375,7 @@ def _penalty(arm, q, environment: Environment, margins: Margins, slack: float, f
 
 def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, initial=None,
                   margins: Margins = Margins(), config: OptimiseConfig = OptimiseConfig()) -> OptimisedPose:
-    """Maximise `score_pose` from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose) plus random ones.
+    """Maximise `score_pose` (`config.objective`) from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose) plus random ones.
 
     `environment.talker` should be the face (the stand-off is kept from it). Returns the best start
     that passes `check_pose`; `q` is None when none does (then nothing may be deployed).
@@ -318,9 +393,9 @@ def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, ini
     z0 = jax.vmap(lambda q: _to_z(q, limited, mid, half))(starts)
     with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 step counts
         zs, trace = _run_adam(arm, scene, environment, margins, config.slack, face_cos, config.learning_rate,
-                              config.penalty_weight, config.steps, z0, limited, mid, half)
+                              config.penalty_weight, config.steps, config.objective, z0, limited, mid, half)
     qs = np.asarray(jax.vmap(lambda z: _to_q(z, limited, mid, half))(zs), float)
-    final = np.asarray(score_poses(arm, qs, scene))
+    final = np.asarray(score_poses(arm, qs, scene, config.objective))
     reports = [check_pose(arm, q, environment, margins) for q in qs]
     safe = np.array([r.ok for r in reports])
     trace = np.asarray(trace)
@@ -331,14 +406,14 @@ def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, ini
 
 
 @functools.partial(jax.jit, static_argnames=("environment", "margins", "slack", "face_cos", "learning_rate",
-                                             "penalty_weight", "steps"))
-def _run_adam(arm, scene, environment, margins, slack, face_cos, learning_rate, penalty_weight, steps, z0,
+                                             "penalty_weight", "steps", "objective"))
+def _run_adam(arm, scene, environment, margins, slack, face_cos, learning_rate, penalty_weight, steps, objective, z0,
               limited, mid, half):
     optimiser = optax.adam(learning_rate)
 
     def loss(z):
         q = _to_q(z, limited, mid, half)
-        score = score_pose(arm, q, scene)
+        score = score_pose(arm, q, scene, objective=objective)
         return -score + penalty_weight * _penalty(arm, q, environment, margins, slack, face_cos), score
 
     def one_start(z):

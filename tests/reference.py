@@ -90,3 +90,16 @@ def si_sdr(estimate, reference):
     alpha = np.dot(estimate, reference) / np.dot(reference, reference)
     target = alpha * reference
     return 10 * np.log10(np.sum(target**2) / np.sum((target - estimate) ** 2))
+
+
+def mvdr_distortion(phi_xx, phi_bb, ref, loading):
+    """Per bin: target power, speech distortion (w - u)^H Φ_XX (w - u) and residual noise w^H Φ_BB w."""
+    w = mvdr(phi_xx, phi_bb, ref, loading)
+    target, distortion, noise = [], [], []
+    for i in range(len(w)):
+        e = w[i].copy()
+        e[ref] -= 1.0
+        target.append(phi_xx[i, ref, ref].real)
+        distortion.append((e.conj() @ phi_xx[i] @ e).real)
+        noise.append((w[i].conj() @ phi_bb[i] @ w[i]).real)
+    return np.array(target), np.array(distortion), np.array(noise)

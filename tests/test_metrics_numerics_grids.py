@@ -93,3 +93,26 @@ def test_solve_hermitian_pd_matches_numpy(rng, dtype):
                                * np.abs(np.linalg.solve(a, b)).max())
     with pytest.raises(ValueError, match=r"A \[\.\.\., C, C\]"):
         aj.solve_hermitian_pd(jnp.asarray(a), jnp.asarray(b[:10]))
+
+
+def test_solve_hermitian_pd_gradient_matches_finite_differences(rng):
+    """The implicit reverse mode (one extra solve) against central differences of NumPy's solve."""
+    x = rng.standard_normal((4, 5, 7)) + 1j * rng.standard_normal((4, 5, 7))
+    base = x @ np.conj(np.swapaxes(x, 1, 2)) / 7 + 0.2 * np.eye(5)
+    tilt = rng.standard_normal((4, 5, 5)) + 1j * rng.standard_normal((4, 5, 5))
+    tilt = tilt + np.conj(np.swapaxes(tilt, 1, 2))  # Hermitian direction: A(t) stays HPD near t = 0
+    b0, b1 = (rng.standard_normal((4, 5, 2)) + 1j * rng.standard_normal((4, 5, 2)) for _ in range(2))
+    target = rng.standard_normal((4, 5, 2)) + 1j * rng.standard_normal((4, 5, 2))
+
+    def loss(t, solve, to_complex):
+        a, b = base + to_complex(0.1 * t[0]) * tilt, b0 + to_complex(t[1]) * b1
+        error = solve(a, b) - target
+        return (error.real**2 + error.imag**2).sum()
+
+    t = np.array([0.3, -0.4])
+    jax_loss = lambda t: loss(t, aj.solve_hermitian_pd, lambda x: x.astype(jnp.complex128))  # noqa: E731
+    grad = np.asarray(jax.jit(jax.grad(jax_loss))(jnp.asarray(t)))
+    fd = [(loss(t + e, np.linalg.solve, complex) - loss(t - e, np.linalg.solve, complex)) / 2e-6
+          for e in np.eye(2) * 1e-6]
+    np.testing.assert_allclose(grad, fd, rtol=1e-6)
+    assert np.all(np.abs(grad) > 1e-3)

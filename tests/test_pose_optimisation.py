@@ -8,6 +8,8 @@ import pytest
 from armear_jax import arm as A
 from armear_jax import pose_optimisation as O
 from armear_jax import simulation as S
+from armear_jax.room.propagation import transfer_function
+from tests import reference
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +63,49 @@ def test_free_field_moving_sub_array_d_closer_raises_the_predicted_sinr():
         assert plan.status == "ok", plan.reason
         scores.append(float(score(jnp.asarray(plan.q, jnp.float32))))
     assert scores[0] < scores[1] < scores[2], scores
+
+
+def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_one_speech(setting):
+    _, scene, model, _ = setting
+    mics = A.forward_kinematics(model, jnp.asarray(A.named_pose("stat_1"), jnp.float32)).mic_positions
+    phi_xx, phi_bb = (np.asarray(p, complex) for p in O._model_scms(scene, mics))
+    assert np.allclose(phi_xx, np.conj(np.swapaxes(phi_xx, 1, 2))) and np.allclose(phi_bb, np.conj(np.swapaxes(
+        phi_bb, 1, 2)))
+    got = [np.asarray(v) for v in O.predicted_distortion(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 15)]
+    want = reference.mvdr_distortion(phi_xx, phi_bb, 15, 1e-4)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-9 * want[0].max())
+    assert np.all(want[1] > 1e-3 * want[0])  # the late speech is distorted
+    h = np.asarray(transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order), complex)  # [F, C]
+    rank_one = np.asarray(scene.speech_psd)[:, None, None] * np.einsum("fc,fd->fcd", h, np.conj(h))
+    target, distortion, noise = (np.asarray(v) for v in O.predicted_distortion(jnp.asarray(rank_one),
+                                                                                 jnp.asarray(phi_bb), 15, 0.0))
+    np.testing.assert_array_less(distortion, 1e-6 * target)  # distortionless
+    sinr = np.asarray(scene.speech_psd) * np.real(np.einsum("fc,fc->f", np.conj(h), np.linalg.solve(phi_bb, h[..., None])[..., 0]))
+    np.testing.assert_allclose(target / noise, sinr, rtol=1e-4)  # the output SINR of the rank-1 MVDR
+
+
+def test_distortion_proxy_gradient_matches_finite_differences_and_rewards_proximity(setting):
+    world, scene, _, _ = setting
+    model = A.build_arm(dtype=jnp.float64)
+    scene64 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+                                     scene)
+    q = jnp.asarray(A.named_pose("home") + np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.15, 0.05]))
+    score = jax.jit(lambda q: O.score_pose(model, q, scene64, objective="sdr"))
+    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene64, objective="sdr")))(q)
+    assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.linalg.norm(grad)) > 1e-3
+    for i in (0, 1, 3, 5):
+        e = jnp.zeros(7).at[i].set(1e-5)
+        np.testing.assert_allclose(float(grad[i]), float((score(q + e) - score(q - e)) / 2e-5), rtol=2e-3, atol=2e-4)
+    face = np.asarray(world.face)
+    scores = []
+    for reach in (0.6, 0.75, 0.9):  # reverberant room (RT60 0.4 s): nearer the face, less late speech per direct
+        plan = A.listening_pose(model, face, _look(face), spec=A.ListeningSpec(reach=reach))
+        assert plan.status == "ok", plan.reason
+        scores.append(float(score(jnp.asarray(plan.q))))
+    assert scores[0] < scores[1] < scores[2], scores
+    with pytest.raises(ValueError, match="objective"):
+        O.OptimiseConfig(objective="snr")
 
 
 def test_optimised_pose_is_safe_and_at_least_as_good_as_the_paper_pose(setting):
@@ -119,6 +164,7 @@ def test_pose_files_round_trip_and_refuse_bad_content(tmp_path):
 
 
 def test_optimise_pose_and_score_pose_commands(tmp_path):
+    import json
     import os
     import subprocess
     import sys
@@ -127,16 +173,18 @@ def test_optimise_pose_and_score_pose_commands(tmp_path):
     scene = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
     out = tmp_path / "pose.json"
     run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *scene, "--starts", "4",
-                          "--steps", "40", "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+                          "--steps", "40", "--objective", "sdr", "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "paper's IK pose: ok" in run.stdout and out.with_suffix(".png").stat().st_size > 10_000
     q = A.load_pose_file(out)
+    assert json.loads(out.read_text())["objective"] == "sdr"
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
     score = subprocess.run([sys.executable, "-m", "armear_jax.cli", "score-pose", str(out), *scene],
                            capture_output=True, text=True, env=env, timeout=600)
     assert score.returncode == 0, score.stdout + score.stderr
     assert "paper's IK pose" in score.stdout and "stat_3" in score.stdout and "| OK |" in score.stdout
+    assert "distortion-aware" in score.stdout
     bad = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", "--talker", "1,1,0.8",
                           "--noise", "1,2,0.3,jackhammer"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "jackhammer" in bad.stderr

@@ -42,21 +42,26 @@ def test_study_grids_cover_the_issue():
 def test_summary_recomputes_the_means_from_the_rows(tmp_path):
     rows = []
     for geometry, seconds in (("g1", 2.0), ("g2", 6.0)):
-        for device, si in (("optim", 10.0), ("paper", 8.0)):
+        for device, si in (("optim", 10.0), ("optim_sdr", 7.0), ("paper", 8.0)):
             for masks in ("oracle", "dnn"):
                 rows.append(dict(geometry=geometry, snr_db=0.0, device=device, masks=masks, talker_doa=45,
                                  distance=1.5, face_height=0.85, noise_doa=135, noise="drill", reference=16,
                                  si_sdr_db=si + (1.0 if geometry == "g2" else 0.0), wer=0.1 if device == "optim"
-                                 else 0.3, words=8, seconds=seconds, proxy_db=si + 20, text="x"))
+                                 else 0.3, words=8, seconds=seconds, proxy_db=si + 20,
+                                 proxy_sdr_db=si - 3 if device == "optim_sdr" else si - 5, text="x"))
     path = tmp_path / "results.csv"
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=study.FIELDS)
         writer.writeheader()
         writer.writerows(rows)
     text = summarise(path, tmp_path)
-    assert "| Optim. (gradient) | 10.75 |" in text  # (10 * 2 + 11 * 6) / 8, duration-weighted
+    assert "| Optim. (SINR gradient) | 10.75 |" in text  # (10 * 2 + 11 * 6) / 8, duration-weighted
     assert "| Optim. (paper's IK) | 30.0 |" in text  # WER in %
-    assert "agree on which is better in 100 %" in text
+    assert "SINR proxy: Optim. (SINR gradient) vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR " \
+           "agree on which is better in 100 %" in text
+    # the SDR proxy prefers the SDR pose (4 > 3 dB), the rendered SI-SDR the paper pose (7 < 8 dB)
+    assert "SDR proxy: Optim. (SDR gradient) vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR " \
+           "agree on which is better in 0 %" in text
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
 
 

@@ -1,5 +1,6 @@
-"""`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR for a talker and
-noise sources, by multi-start gradient ascent through MJX kinematics and the room model; safe or nothing.
+"""`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR (or, with
+``--objective sdr``, the distortion-aware SDR at mic 16) for a talker and noise sources, by multi-start
+gradient ascent through MJX kinematics and the room model; safe or nothing.
 
 Writes a pose file (``{"q_deg", "q_rad", "score_db", ...}``) that `armear deploy` accepts, and a
 picture of the optimisation traces next to it.
@@ -24,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=200, help="Adam steps (default 200)")
     parser.add_argument("--face-in-view", type=float, default=None, metavar="DEG",
                         help="keep the face within DEG of the wrist camera's axis")
+    parser.add_argument("--objective", choices=("sinr", "sdr"), default="sinr",
+                        help="sinr: narrow-band output SINR (fast); sdr: distortion-aware SDR at mic 16 "
+                             "(models the late reverberant speech)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("armear_out/pose.json"), help="pose file to write")
 
@@ -44,10 +48,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     plan = paper_pose(model, world.face, environment)
     initial = None if plan.q is None else plan.q[None]
-    paper_score = None if plan.q is None else float(O.score_pose(model, jnp.asarray(plan.q, jnp.float32), scene))
+    paper_score = None if plan.q is None else float(O.score_pose(model, jnp.asarray(plan.q, jnp.float32), scene,
+                                                                 objective=args.objective))
     print(f"paper's IK pose: {plan.status}" + (f", predicted {paper_score:.2f} dB" if paper_score is not None
                                                  else f" ({plan.reason})"), flush=True)
-    config = O.OptimiseConfig(starts=args.starts, steps=args.steps, face_in_view_deg=args.face_in_view, seed=args.seed)
+    config = O.OptimiseConfig(starts=args.starts, steps=args.steps, face_in_view_deg=args.face_in_view, seed=args.seed,
+                              objective=args.objective)
     print(f"optimising {args.starts} starts x {args.steps} steps ...", flush=True)
     start = time.perf_counter()
     result = O.optimise_pose(model, scene, environment, initial, config=config)
@@ -58,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{PROG}: no start ended in a safe pose; nothing written. Try more --starts or check the scene.")
         return 1
     A.save_pose_file(args.out, result.q, score_db=result.score, paper_pose_score_db=paper_score,
-                     chosen_by="armear optimise-pose", talker_face_m=list(world.face),
+                     chosen_by="armear optimise-pose", objective=args.objective, talker_face_m=list(world.face),
                      noises=[{"position_m": list(n.position), "kind": n.kind} for n in world.scene.noises],
                      snr_db=args.snr, room_m=list(args.room), rt60_s=args.rt60, safety=result.report.minimum)
     gain = "" if paper_score is None else f" ({result.score - paper_score:+.2f} dB on the paper's pose)"

@@ -1,5 +1,5 @@
-"""`armear score-pose`: the predicted MVDR output SINR of a pose file for a talker and noise sources,
-beside the paper's IK pose and the static poses, with the safety report."""
+"""`armear score-pose`: the predicted MVDR output SINR and distortion-aware SDR (at mic 16) of a pose file
+for a talker and noise sources, beside the paper's IK pose and the static poses, with the safety report."""
 
 from __future__ import annotations
 
@@ -34,10 +34,11 @@ def run(args: argparse.Namespace) -> int:
         rows["paper's IK pose"] = plan.q
     for name in ("stat_1", "stat_2", "stat_3"):
         rows[name] = A.named_pose(name)
-    scores = np.asarray(O.score_poses(model, np.stack(list(rows.values())), scene))
-    print("| pose | predicted MVDR output SINR | safety |")
-    print("|---|---|---|")
-    for (name, pose), score in zip(rows.items(), scores, strict=True):
+    poses = np.stack(list(rows.values()))
+    sinr, sdr = (np.asarray(O.score_poses(model, poses, scene, objective)) for objective in ("sinr", "sdr"))
+    print("| pose | predicted MVDR output SINR | predicted SDR at mic 16 (distortion-aware) | safety |")
+    print("|---|---|---|---|")
+    for (name, pose), a, b in zip(rows.items(), sinr, sdr, strict=True):
         report = A.check_pose(model, pose, environment)
-        print(f"| {name} | {score:.2f} dB | {'OK' if report.ok else '; '.join(report.violations[:2])} |")
+        print(f"| {name} | {a:.2f} dB | {b:.2f} dB | {'OK' if report.ok else '; '.join(report.violations[:2])} |")
     return 0

@@ -2,14 +2,15 @@
 the static poses, the square array and the shotgun mic, on the real metrics of rendered mixtures?
 
 For each geometry (talker DoA, distance, face height; noise DoA and type) the study
-1. finds the paper's heuristic listening pose (`arm.listening_pose`) and the gradient-optimised pose
-   (`pose_optimisation.optimise_pose`, 16 starts x 200 steps, from the paper's pose and random ones);
+1. finds the paper's heuristic listening pose (`arm.listening_pose`) and two gradient-optimised poses
+   (`pose_optimisation.optimise_pose`, 16 starts x 200 steps, from the paper's pose and random ones): one
+   on the narrow-band SINR proxy, one on the distortion-aware SDR proxy (optimised for the 0 dB scene);
 2. renders the room once for every device (order 6 + the diffuse tail, RT60 0.4 s; the paper's mixing
    rule: the noise gain from sub-array A, the same for every device) with two test sentences;
 3. at each SNR: oracle- and DNN-mask MVDR (reference mic 16) for the 16-mic devices, the raw shotgun
    signal, SI-SDR against the speech image at the reference, Whisper base WER (DNN masks, as deployed);
    the reference-mic choice on the optimised pose: fixed 16, the estimated-output-SNR pick, and the oracle
-   best of all 16 by SI-SDR; and the proxy score of every device.
+   best of all 16 by SI-SDR; and both proxy scores of every device at that SNR.
 Rows go to a resumable CSV (`studies/_store.py`); `summarise` turns it into tables and plots.
 """
 
@@ -22,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
-          "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "text"]
-DEVICES = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun")
+          "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "proxy_sdr_db", "text"]
+DEVICES = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun")
 GRIDS = {
     "quick": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.5, 2.0), heights=(0.85,),
                   noise_offsets=(90.0, 200.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=True),
@@ -86,7 +87,7 @@ class Study:
         return np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
 
     def poses(self, geometry: Geometry, world):
-        """The paper's IK pose and the optimised pose (both checked), the proxy scene and the environment."""
+        """The paper's IK pose and the SINR- and SDR-optimised poses (all checked), and the proxy scene."""
         from armear_jax import arm as A
         from armear_jax import pose_optimisation as O
 
@@ -98,10 +99,12 @@ class Study:
         if paper.status != "ok":
             raise RuntimeError(f"no paper pose: {paper.reason}")
         scene = O.pose_scene(world.scene)
-        optimised = O.optimise_pose(self.model, scene, environment, paper.q[None])
-        if optimised.q is None:
+        optimised = {objective: O.optimise_pose(self.model, scene, environment, paper.q[None],
+                                                config=O.OptimiseConfig(objective=objective))
+                     for objective in O.OBJECTIVES}
+        if any(o.q is None for o in optimised.values()):
             raise RuntimeError("no optimised pose passed the safety checks")
-        return paper.q, optimised.q, scene
+        return paper.q, optimised["sinr"].q, optimised["sdr"].q, scene
 
     def run_geometry(self, geometry: Geometry, store, snrs) -> None:
         import jax.numpy as jnp
@@ -116,19 +119,27 @@ class Study:
 
         world = S.make_world(geometry.talker_doa, geometry.noise_doa, geometry.noise, 0.0, seed=geometry.index,
                              talker_distance=geometry.distance, face_height=geometry.face_height)
-        q_paper, q_optim, scene = self.poses(geometry, world)
+        q_paper, q_optim, q_sdr, scene = self.poses(geometry, world)
         ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(q_paper, jnp.float32)).end_effector_position)
         square = R.square_array()
-        devices = {"optim": R.ArmDevice(tuple(q_optim)), "paper": R.ArmDevice(tuple(q_paper)),
+        devices = {"optim": R.ArmDevice(tuple(q_optim)), "optim_sdr": R.ArmDevice(tuple(q_sdr)),
+                   "paper": R.ArmDevice(tuple(q_paper)),
                    "stat_1": R.ArmDevice(tuple(A.named_pose("stat_1"))),
                    "stat_2": R.ArmDevice(tuple(A.named_pose("stat_2"))),
                    "stat_3": R.ArmDevice(tuple(A.named_pose("stat_3"))),
                    "square": square, "shotgun": R.ShotgunMic(tuple(ee), world.face)}
         speech, text = self.speech(geometry)
         rendered = R.render(world.scene, devices, speech, reference="optim")
-        proxy = dict(zip(["optim", "paper", "stat_1", "stat_2", "stat_3"], np.asarray(O.score_poses(
-            self.model, np.stack([q_optim, q_paper] + [A.named_pose(f"stat_{k}") for k in (1, 2, 3)]), scene))))
-        proxy["square"] = float(O.proxy_of_positions(jnp.asarray(square.positions, jnp.float32), scene))
+        arm_poses = {"optim": q_optim, "optim_sdr": q_sdr, "paper": q_paper,
+                     **{f"stat_{k}": A.named_pose(f"stat_{k}") for k in (1, 2, 3)}}
+        square_mics = jnp.asarray(square.positions, jnp.float32)
+
+        def proxies(objective: str, at) -> dict:  # every 16-mic device's proxy for the scene `at`
+            scores = O.score_poses(self.model, np.stack(list(arm_poses.values())), at, objective)
+            return {**dict(zip(arm_poses, np.asarray(scores))),
+                    "square": float(O.proxy_of_positions(square_mics, at, objective))}
+
+        proxy = proxies("sinr", scene)  # at 0 dB; the SINR proxy moves dB for dB with the SNR
         ref = aj.REFERENCE_MIC
         base = dict(geometry=geometry.name, talker_doa=geometry.talker_doa, distance=geometry.distance,
                     face_height=geometry.face_height, noise_doa=geometry.noise_doa, noise=geometry.noise,
@@ -137,14 +148,15 @@ class Study:
             if all(store.done(geometry.name, snr, d, m) for d in DEVICES for m in ("oracle", "dnn")):
                 continue
             scale = np.float32(10 ** (-snr / 20))
+            proxy_sdr = proxies("sdr", O.pose_scene(dataclasses.replace(world.scene, snr_db=snr)))
             rows, heard = [], []  # heard: (row, clip) pairs to transcribe
             for name, r in rendered.items():
                 noise = r.noise * scale
                 mixture = r.speech + noise
                 if name == "shotgun":
                     si = float(aj.si_sdr(mixture[0], r.speech[0]))
-                    pair = [dict(base, snr_db=snr, device=name, masks=m, reference=1, si_sdr_db=si, proxy_db="")
-                            for m in ("oracle", "dnn")]
+                    pair = [dict(base, snr_db=snr, device=name, masks=m, reference=1, si_sdr_db=si, proxy_db="",
+                                 proxy_sdr_db="") for m in ("oracle", "dnn")]
                     rows += pair
                     heard.append((pair, mixture[0]))
                     continue
@@ -154,7 +166,8 @@ class Study:
                     m = masker(recording, spectrum)
                     out, _ = P.mvdr_enhance(spectrum, m, ref, mixture.shape[-1])
                     row = dict(base, snr_db=snr, device=name, masks=masks, reference=ref + 1,
-                               si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr)
+                               si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr,
+                               proxy_sdr_db=float(proxy_sdr[name]))
                     rows.append(row)
                     if masks == "dnn":
                         heard.append(([row], out))
@@ -165,7 +178,7 @@ class Study:
             stat = rendered["stat_1"]
             unprocessed = stat.speech[ref] + stat.noise[ref] * scale
             row = dict(base, snr_db=snr, device="input_mic16_stat_1", masks="none", reference=16,
-                       si_sdr_db=float(aj.si_sdr(unprocessed, stat.speech[ref])), proxy_db="")
+                       si_sdr_db=float(aj.si_sdr(unprocessed, stat.speech[ref])), proxy_db="", proxy_sdr_db="")
             rows.append(row)
             heard.append(([row], unprocessed))
             texts = self._transcribe([clip for _, clip in heard])
@@ -189,9 +202,9 @@ class Study:
         chosen = P.mvdr_enhance(spectrum, masks, "auto", speech.shape[-1])[1]
         best = int(np.argmax(scores))
         return [(dict(base, snr_db=snr, device="optim", masks="dnn_ref_estimated", reference=chosen + 1,
-                      si_sdr_db=scores[chosen], proxy_db=""), outputs[chosen]),
+                      si_sdr_db=scores[chosen], proxy_db="", proxy_sdr_db=""), outputs[chosen]),
                 (dict(base, snr_db=snr, device="optim", masks="dnn_ref_oracle", reference=best + 1,
-                      si_sdr_db=scores[best], proxy_db=""), outputs[best])]
+                      si_sdr_db=scores[best], proxy_db="", proxy_sdr_db=""), outputs[best])]
 
     def _transcribe(self, clips) -> list[str]:
         if self.transcriber is None:

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-ORDER = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
-LABEL = {"optim": "Optim. (gradient)", "paper": "Optim. (paper's IK)", "stat_1": "Stat. 1", "stat_2": "Stat. 2",
+ORDER = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
+LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)", "paper": "Optim. (paper's IK)", "stat_1": "Stat. 1", "stat_2": "Stat. 2",
          "stat_3": "Stat. 3", "square": "Stat. 4 (square)", "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
 
 
@@ -57,35 +57,42 @@ def _references(rows) -> str:
     return "\n".join(lines)
 
 
-def _proxy_agreement(rows) -> tuple[str, list, list]:
-    """Does the proxy rank the arm poses as the rendered (oracle-mask) SI-SDR does?"""
-    arm = ("optim", "paper", "stat_1", "stat_2", "stat_3", "square")
+PROXIES = {"proxy_db": ("SINR proxy", "optim"), "proxy_sdr_db": ("distortion-aware SDR proxy", "optim_sdr")}
+
+
+def _proxy_agreement(rows, column: str) -> tuple[str, list, list]:
+    """Does the proxy in `column` rank the arm poses as the rendered (oracle-mask) SI-SDR does?"""
+    name, optimised = PROXIES[column]
+    arm = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square")
     by_case = defaultdict(dict)
     for r in rows:
-        if r["masks"] == "oracle" and r["device"] in arm and r["proxy_db"] != "":
-            by_case[(r["geometry"], r["snr_db"])][r["device"]] = (float(r["proxy_db"]), float(r["si_sdr_db"]))
+        if r["masks"] == "oracle" and r["device"] in arm and r.get(column, "") != "":
+            by_case[(r["geometry"], r["snr_db"])][r["device"]] = (float(r[column]), float(r["si_sdr_db"]))
     agree, rho, xs, ys = [], [], [], []
     for case in by_case.values():
-        if "optim" in case and "paper" in case:
-            dp = case["optim"][0] - case["paper"][0]
-            dr = case["optim"][1] - case["paper"][1]
+        if optimised in case and "paper" in case:
+            dp = case[optimised][0] - case["paper"][0]
+            dr = case[optimised][1] - case["paper"][1]
             agree.append(np.sign(dp) == np.sign(dr))
             xs.append(dp)
             ys.append(dr)
         if len(case) >= 3:
             p, s = np.array(list(case.values())).T
             rho.append(np.corrcoef(np.argsort(np.argsort(p)), np.argsort(np.argsort(s)))[0, 1])
+    if not agree:
+        return f"{name}: no rows.", xs, ys
     spearman = f"{np.nanmean(rho):.2f}" if rho else "— (fewer than three devices per mixture)"
-    text = (f"Optim. (gradient) vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR agree on which is "
-            f"better in {np.mean(agree) * 100:.0f} % of {len(agree)} mixtures; Spearman rank correlation of proxy and "
-            f"rendered SI-SDR over the six 16-mic devices, mean over mixtures: {spearman}.")
+    devices = len(next(iter(by_case.values())))
+    text = (f"{name}: {LABEL[optimised]} vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR agree on "
+            f"which is better in {np.mean(agree) * 100:.0f} % of {len(agree)} mixtures; Spearman rank correlation of "
+            f"proxy and rendered SI-SDR over the {devices} 16-mic devices, mean over mixtures: {spearman}.")
     return text, xs, ys
 
 
 def summarise(path, out: Path) -> str:
     rows = load(path)
     out.mkdir(parents=True, exist_ok=True)
-    agreement, xs, ys = _proxy_agreement(rows)
+    agreements = {column: _proxy_agreement(rows, column) for column in PROXIES}
     text = f"""## SI-SDR (dB), oracle masks (shotgun and mic 16: unprocessed)
 
 {_table(rows, "oracle", "si_sdr_db", "seconds", 1.0, "duration-weighted mean, dB")}
@@ -102,16 +109,16 @@ def summarise(path, out: Path) -> str:
 
 {_references(rows)}
 
-## Proxy against the rendered metric
+## Proxies against the rendered metric
 
-{agreement}
+{chr(10).join("- " + a[0] for a in agreements.values())}
 """
     (out / "summary.md").write_text(text)
-    _plots(rows, out, xs, ys)
+    _plots(rows, out, agreements)
     return text
 
 
-def _plots(rows, out: Path, xs, ys) -> None:
+def _plots(rows, out: Path, agreements) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -128,19 +135,21 @@ def _plots(rows, out: Path, xs, ys) -> None:
                       and (r["masks"] == masks or r["masks"] == "none")] for s in snrs]
             values = [_mean(g, value, weight) * scale for g in group]
             if not all(np.isnan(values)):
-                ax.plot(snrs, values, "o-", label=LABEL[device], lw=2.2 if device == "optim" else 1.2)
+                ax.plot(snrs, values, "o-", label=LABEL[device], lw=2.2 if device.startswith("optim") else 1.2)
         ax.set(xlabel="input SNR on sub-array A (dB)", title=title)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "metrics_vs_snr.png", dpi=110)
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(5, 4.5))
-    ax.scatter(xs, ys, s=14)
-    ax.axhline(0, color="k", lw=0.8)
-    ax.axvline(0, color="k", lw=0.8)
-    ax.set(xlabel="proxy: optimised − paper pose (dB)", ylabel="rendered SI-SDR: optimised − paper pose (dB)",
-           title="does the proxy's gain show up rendered?")
+    fig, axes = plt.subplots(1, len(agreements), figsize=(5 * len(agreements), 4.5))
+    for ax, (column, (_, xs, ys)) in zip(np.atleast_1d(axes), agreements.items()):
+        name, optimised = PROXIES[column]
+        ax.scatter(xs, ys, s=14)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set(xlabel=f"{name}: {LABEL[optimised]} − paper pose (dB)",
+               ylabel="rendered SI-SDR: optimised − paper pose (dB)", title="does the proxy's gain show up rendered?")
     fig.tight_layout()
     fig.savefig(out / "proxy_vs_rendered.png", dpi=110)
     plt.close(fig)
