@@ -6,7 +6,8 @@ Scene: the paper's overall setting (talker 1.5 m at 60°, drill noise 2 m at 250
 Ours: `optimise_pose`, 16 starts x 200 Adam steps through MJX kinematics and the room model with
 `jax.grad`, vmapped (compile time apart). Peer: SciPy's L-BFGS-B on the same jitted score with
 finite-difference gradients and the same penalties, one start at a time (what a user without
-autodiff would run), from the same 16 starts. Prints time, best safe score, and the ratio.
+autodiff would run), from the same 16 starts. Prints time, best safe score, and the ratio, for the
+SINR objective and for the distortion-aware SDR objective (`objective="sdr"`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from benchmarks.bench_core import machine
 
 
-def main() -> None:
+def bench(objective: str) -> None:
     import jax
     import jax.numpy as jnp
     from scipy.optimize import minimize
@@ -27,7 +28,6 @@ def main() -> None:
     from armear_jax import pose_optimisation as O
     from armear_jax import simulation as S
 
-    print(f"machine: {machine()}", flush=True)
     world = S.make_world(60.0, 250.0, "drill", 0.0)
     scene = O.pose_scene(world.scene)
     model = A.build_arm()
@@ -36,7 +36,7 @@ def main() -> None:
     look = A.named_pose("face_detection").copy()
     look[0] = -np.deg2rad(60.0)
     paper = A.listening_pose(model, np.asarray(world.face), look, environment).q
-    config = O.OptimiseConfig(starts=16, steps=200)
+    config = O.OptimiseConfig(starts=16, steps=200, objective=objective)
     start = time.perf_counter()
     O.optimise_pose(model, scene, environment, paper[None], config=config)
     compile_s = time.perf_counter() - start
@@ -46,31 +46,31 @@ def main() -> None:
         result = O.optimise_pose(model, scene, environment, paper[None], config=config)
         runs.append(time.perf_counter() - start)
     ours = float(np.median(runs))
-    paper_score = float(O.score_pose(model, jnp.asarray(paper, jnp.float32), scene))
+    paper_score = float(O.score_pose(model, jnp.asarray(paper, jnp.float32), scene, objective=objective))
 
     margins = A.Margins()
     penalty = jax.jit(lambda q: O._penalty(model, q, environment, margins, config.slack, None))
-    score = jax.jit(lambda q: O.score_pose(model, q, scene))
+    score = jax.jit(lambda q: O.score_pose(model, q, scene, objective=objective))
     lower, upper = A.joint_limits()
     bounds = [(lo + 0.04, hi - 0.04) if np.isfinite(lo) else (None, None) for lo, hi in zip(lower, upper)]
-    objective = lambda q: float(-score(jnp.asarray(q, jnp.float32)) + config.penalty_weight  # noqa: E731
-                                * penalty(jnp.asarray(q, jnp.float32)))
+    loss = lambda q: float(-score(jnp.asarray(q, jnp.float32)) + config.penalty_weight  # noqa: E731
+                           * penalty(jnp.asarray(q, jnp.float32)))
     rng = np.random.default_rng(config.seed)
     starts = np.concatenate([paper[None], rng.uniform(np.where(np.isfinite(lower), lower, -np.pi),
                                                       np.where(np.isfinite(upper), upper, np.pi), (15, 7))])
-    objective(starts[0])
+    loss(starts[0])
     start = time.perf_counter()
     best = -np.inf
     evaluations = 0
     for q0 in starts:
         q0 = np.clip(q0, [b[0] if b[0] is not None else -np.inf for b in bounds],
                      [b[1] if b[1] is not None else np.inf for b in bounds])
-        found = minimize(objective, q0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 200})
+        found = minimize(loss, q0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 200})
         evaluations += found.nfev
         if A.check_pose(model, found.x, environment).ok:
             best = max(best, float(score(jnp.asarray(found.x, jnp.float32))))
     peer = time.perf_counter() - start
-    print()
+    print(f"\nobjective: {objective}")
     print("| method | time | best safe score | function evaluations |")
     print("|---|---|---|---|")
     print(f"| the paper's IK pose (heuristic) | - | {paper_score:.2f} dB | - |")
@@ -79,6 +79,12 @@ def main() -> None:
     print(f"| peer: SciPy L-BFGS-B, finite differences, 16 starts in a loop | {peer:.2f} s | {best:.2f} dB | "
           f"{evaluations} |")
     print(f"\nratio (peer time / ours): {peer / ours:.1f}x; target: ours within 5 s on the 2-core CPU after compilation")
+
+
+def main() -> None:
+    print(f"machine: {machine()}", flush=True)
+    for objective in ("sinr", "sdr"):
+        bench(objective)
 
 
 if __name__ == "__main__":
