@@ -1,7 +1,8 @@
 """Beyond the paper: score an arm pose by its predicted MVDR output SINR and optimise it by gradient.
 
 joint angles ``q [7]`` → mic positions (MJX forward kinematics, `arm.mic_positions`) → transfer
-functions ``[F, C]`` of the talker and each noise source (`room.transfer_function`, image sources)
+functions ``[F, C]`` of the talker and each noise source (`room.transfer_function`, image sources, with the
+sources' directivity patterns and axes as the renderer has them)
 → oracle SCMs ``Φ_XX = s(f) h hᴴ``, ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + ε(f) I`` → the MVDR's
 narrow-band output SINR. ``ε`` is the noises' late reverberation, taken as spatially white (Sabine's
 diffuse power ``16π/R`` per unit source power, room constant ``R = S ᾱ / (1 - ᾱ)``, in the units where
@@ -15,7 +16,7 @@ does not move, so a pose cannot "win" by leaving the noise behind at every mic.
 A second, distortion-aware proxy (``objective="sdr"``) models what limits the rendered MVDR: the late
 reverberant speech, which no 32 ms filter can keep distortionless. Its speech SCM is
 ``Φ_XX = s(f) (h hᴴ + λ Γ)`` and its noise SCM ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + λ Σ_k n_k(f) Γ + σ² I``, with
-λ Sabine's diffuse power, Γ the diffuse (sinc) coherence of the mics and σ² the sensor floor. The Souden
+λ Sabine's diffuse power times the source pattern's mean-square gain over the sphere, Γ the diffuse (sinc) coherence of the mics and σ² the sensor floor. The Souden
 MVDR ``w`` of these SCMs at the reference mic then leaves speech distortion ``(w - u)ᴴ Φ_XX (w - u)`` and
 residual noise ``wᴴ Φ_BB w`` (u: the reference's unit vector); the score is the broadband ratio of the
 reference's speech power to their sum, in dB, the model's SDR against the reverberant image at the
@@ -44,6 +45,7 @@ from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
 from armear_jax.beamforming import LOADING, REFERENCE_MIC, mvdr_weights
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
+from armear_jax.room.directivity import Directivity
 from armear_jax.room.propagation import Shadowing, transfer_function
 from armear_jax.room.shoebox import Room
 from armear_jax.steering import SPEED_OF_SOUND
@@ -65,8 +67,11 @@ class PoseScene(eqx.Module):
         sources and scaled so that the paper's SNR holds on sub-array A.
       floor: ``[F]`` spatially white noise power per mic and bin: the noises' late reverberation plus sensor noise
         (the SINR proxy's ε).
-      sensor: ``[F]`` the sensor noise alone (the SDR proxy's σ²); late: ``[]`` Sabine's diffuse power λ per
-        unit source power (direct path at 1 m = 1), the late field of every source in the SDR proxy.
+      sensor: ``[F]`` the sensor noise alone (the SDR proxy's σ²).
+      late_speech, late_noise: ``[F]`` the talker's and the noises' diffuse late power per mic (λ s(f) and
+        λ Σ_k n_k(f), λ with each pattern's mean-square gain).
+      talker_axis ``[3]``, noise_axes ``[K, 3]``: the sources' on-axis directions.
+      talker_pattern, noise_pattern: their `Directivity` (static; one pattern for all noises).
       freqs: the bins (Hz), a concrete tuple; order: image-source order; reference: the 0-based reference
         mic of the SDR proxy (default mic 16).
     """
@@ -78,7 +83,12 @@ class PoseScene(eqx.Module):
     noise_psd: jax.Array
     floor: jax.Array
     sensor: jax.Array
-    late: jax.Array
+    late_speech: jax.Array
+    late_noise: jax.Array
+    talker_axis: jax.Array
+    noise_axes: jax.Array
+    talker_pattern: Directivity = eqx.field(static=True)
+    noise_pattern: Directivity = eqx.field(static=True)
     freqs: tuple[float, ...] = eqx.field(static=True)
     order: int = eqx.field(static=True)
     reference: int = eqx.field(static=True, default=REFERENCE_MIC)
@@ -107,28 +117,42 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     if any(n.position is None for n in scene.noises):
         raise ValueError("`pose_scene` scores point noise sources; a diffuse NoiseSource (position None) is not "
                          "supported yet.")
+    if len({n.pattern for n in scene.noises}) > 1:
+        raise ValueError(f"`pose_scene` needs one directivity for all noises; got {[n.pattern for n in scene.noises]}.")
     if speech is None:
         from armear_jax.datasets import embedded_speech
 
         speech = np.concatenate([u.load() for u in embedded_speech("test")[:10]])
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     room = scene.room()
-    talker = jnp.asarray(scene.talker.position, jnp.float32)
-    noises = jnp.asarray([n.position for n in scene.noises], jnp.float32).reshape(-1, 3)
+    talker, talker_axis = f32(scene.talker.position), f32(scene.talker.facing())
+    noises = f32([n.position for n in scene.noises]).reshape(-1, 3)
+    noise_axes = f32([n.facing() for n in scene.noises]).reshape(-1, 3)
+    talker_pattern, noise_pattern = scene.talker.pattern, scene.noises[0].pattern
     speech_psd = _band_power(speech, freqs, sample_rate)
     noise_psd = np.stack([_band_power(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate), freqs,
                                       sample_rate) for n in scene.noises])
     array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
-    h = np.asarray(transfer_function(room, talker, array_a, freqs, order))  # [F, 4]
-    g = np.stack([np.asarray(transfer_function(room, p, array_a, freqs, order)) for p in noises])  # [K, F, 4]
+    h = np.asarray(transfer_function(room, talker, array_a, freqs, order, source_pattern=talker_pattern,
+                                     source_axis=talker_axis))  # [F, 4]
+    g = np.stack([np.asarray(transfer_function(room, p, array_a, freqs, order, source_pattern=noise_pattern,
+                                               source_axis=a)) for p, a in zip(noises, noise_axes)])  # [K, F, 4]
     speech_power = float(np.sum(speech_psd[:, None] * np.abs(h) ** 2))
     noise_power = float(np.sum(noise_psd[:, :, None] * np.abs(g) ** 2))
     noise_psd = noise_psd * speech_power / noise_power / 10 ** (scene.snr_db / 10)
     sensor = np.sum(noise_psd[:, :, None] * np.abs(g) ** 2, axis=(0, 2)) / 4 * 10 ** (floor_db / 10)
     late = _diffuse_power(room)
-    floor = sensor + np.sum(noise_psd, axis=0) * late
-    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-    return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(floor), f32(sensor), f32(late),
+    late_speech = late * _mean_square_gain(talker_pattern, freqs) * speech_psd
+    late_noise = late * _mean_square_gain(noise_pattern, freqs) * np.sum(noise_psd, axis=0)
+    return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(sensor + late_noise), f32(sensor),
+                     f32(late_speech), f32(late_noise), talker_axis, noise_axes, talker_pattern, noise_pattern,
                      tuple(float(f) for f in freqs), int(order))
+
+
+def _mean_square_gain(pattern: Directivity, freqs) -> np.ndarray:
+    """A pattern's power gain averaged over the sphere ``[F]`` (1 for omni; 1/Q for a directivity factor Q)."""
+    cos_theta = jnp.asarray(np.linspace(-1.0, 1.0, 401)[:-1] + 1.0 / 400, jnp.float32)  # midpoints in cos θ
+    return np.mean(np.asarray(pattern.gain(cos_theta, jnp.asarray(freqs, jnp.float32)), float) ** 2, axis=-1)
 
 
 def _diffuse_power(room: Room) -> float:
@@ -139,15 +163,23 @@ def _diffuse_power(room: Room) -> float:
     return float(16 * np.pi * (1 - mean) / (np.sum(areas) * mean))
 
 
+def _transfer_functions(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Array, jax.Array]:
+    """The talker's ``h [F, C]`` and the noises' ``g [K, F, C]`` at mics ``[C, 3]``, with the sources' patterns."""
+    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, source_pattern=scene.talker_pattern,
+                          source_axis=scene.talker_axis, **patterns)
+    g = jax.vmap(lambda p, a: transfer_function(scene.room, p, mics, scene.freqs, scene.order,
+                                                source_pattern=scene.noise_pattern, source_axis=a, **patterns))(
+        scene.noises, scene.noise_axes)
+    return h, g
+
+
 def _sinr(scene: PoseScene, mics: jax.Array, **patterns) -> jax.Array:
     """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]`` (`patterns`: e.g. ``shadowing=``).
 
     ``Φ_BB = ε I + G D Gᴴ`` (G ``[C, K]`` noise transfer functions, D their powers), so by Woodbury
     ``hᴴ Φ_BB⁻¹ h = (|h|² - uᴴ (ε D⁻¹ + GᴴG)⁻¹ u) / ε`` with ``u = Gᴴ h``: a K x K solve per bin.
     """
-    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, **patterns)  # [F, C]
-    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order, **patterns))(
-        scene.noises)  # [K, F, C]
+    h, g = _transfer_functions(scene, mics, **patterns)
     g = jnp.swapaxes(g, 0, 1)  # [F, K, C]
     floor = scene.floor.astype(h.real.dtype)  # [F]
     u = jnp.einsum("fkc,fc->fk", jnp.conj(g), h)[..., None]  # [F, K, 1]
@@ -168,17 +200,16 @@ def _diffuse_coherence(mics: jax.Array, freqs) -> jax.Array:
 
 def _model_scms(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Array, jax.Array]:
     """The SDR proxy's model SCMs ``(Φ_XX, Φ_BB)``, each ``[F, C, C]`` (see the module docstring)."""
-    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, **patterns)  # [F, C]
-    g = jax.vmap(lambda p: transfer_function(scene.room, p, mics, scene.freqs, scene.order, **patterns))(
-        scene.noises)  # [K, F, C]
+    h, g = _transfer_functions(scene, mics, **patterns)
     dtype, cast = h.real.dtype, (lambda x: x.astype(h.dtype))  # noqa: E731  (strict promotion: explicit casts)
     gamma = _diffuse_coherence(mics, scene.freqs).astype(dtype)  # [F, C, C] real
-    speech, noise, late = scene.speech_psd.astype(dtype), scene.noise_psd.astype(dtype), scene.late.astype(dtype)
+    speech, noise = scene.speech_psd.astype(dtype), scene.noise_psd.astype(dtype)  # [F], [K, F]
+    late_speech, late_noise = scene.late_speech.astype(dtype), scene.late_noise.astype(dtype)
     phi_xx = cast(speech)[:, None, None] * jnp.einsum("fc,fd->fcd", h, jnp.conj(h)) + cast(
-        (speech * late)[:, None, None] * gamma)
+        late_speech[:, None, None] * gamma)
     direct = jnp.einsum("kf,kfc,kfd->fcd", cast(noise), g, jnp.conj(g))
     white = scene.sensor.astype(dtype)[:, None, None] * jnp.eye(mics.shape[0], dtype=dtype)[None]
-    phi_bb = direct + cast((late * jnp.sum(noise, axis=0))[:, None, None] * gamma + white)
+    phi_bb = direct + cast(late_noise[:, None, None] * gamma + white)
     return phi_xx, phi_bb
 
 
@@ -186,8 +217,8 @@ def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = 
                          loading: float = LOADING):
     """The Souden MVDR's target power, speech distortion and residual noise per bin, each ``[F]``.
 
-    ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target ``Φ_XX[r, r]``, distortion
-    ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX the distortion is zero and
+    ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target
+    ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX the distortion is zero and
     target / noise is the narrow-band output SINR.
     """
     w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
@@ -266,9 +297,13 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     noises = jnp.asarray(np.stack([industrial_noise(s.kind, n, s.seed) for s in world_scene.noises]), jnp.float32)
     length = int(0.2 * SAMPLE_RATE)
     array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
-    image = lambda src, sig: convolve(sig, room_impulse_response(pose.room, src, array_a, length, order))  # noqa: E731
-    speech_a = float(jnp.sum(image(pose.talker, speech) ** 2))
-    noise_a = float(sum(jnp.sum(image(p, x) ** 2) for p, x in zip(pose.noises, noises)))
+    def image(src, axis, pattern, sig):
+        return convolve(sig, room_impulse_response(pose.room, src, array_a, length, order, source_pattern=pattern,
+                                                   source_axis=axis))
+
+    speech_a = float(jnp.sum(image(pose.talker, pose.talker_axis, pose.talker_pattern, speech) ** 2))
+    noise_a = float(sum(jnp.sum(image(p, a, pose.noise_pattern, x) ** 2)
+                        for p, a, x in zip(pose.noises, pose.noise_axes, noises)))
     gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
     return RenderedObjective(pose, speech, noises * jnp.float32(gain), length, order)
 
@@ -276,8 +311,8 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
 def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, reference: int = 15) -> jax.Array:
     """SI-SDR (dB) of the oracle-mask MVDR output at `reference` for a short rendered utterance at pose `q`.
 
-    Pure JAX (RIRs of `objective.order` images without the stochastic tail, oracle IRMs, Souden MVDR,
-    SI-SDR against the speech image at the reference): jit, vmap over poses and grad all apply.
+    Pure JAX (RIRs of `objective.order` images with the sources' patterns, no stochastic tail, oracle IRMs,
+    Souden MVDR, SI-SDR against the speech image at the reference): jit, vmap over poses and grad all apply.
     """
     from armear_jax.beamforming import apply_weights, mvdr_weights
     from armear_jax.covariance import masked_scms
@@ -288,10 +323,13 @@ def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, r
 
     mics = forward_kinematics(arm, q).mic_positions.astype(objective.speech.dtype)
     scene = objective.scene
-    image = lambda src, sig: convolve(sig, room_impulse_response(scene.room, src, mics, objective.length,  # noqa: E731
-                                                                 objective.order))
-    speech = image(scene.talker, objective.speech)
-    noise = jnp.sum(jax.vmap(image)(scene.noises, objective.noises), axis=0)
+    def image(src, axis, pattern, sig):
+        return convolve(sig, room_impulse_response(scene.room, src, mics, objective.length, objective.order,
+                                                   source_pattern=pattern, source_axis=axis))
+
+    speech = image(scene.talker, scene.talker_axis, scene.talker_pattern, objective.speech)
+    noise = jnp.sum(jax.vmap(lambda p, a, x: image(p, a, scene.noise_pattern, x))(scene.noises, scene.noise_axes,
+                                                                                 objective.noises), axis=0)
     spec_x, spec_b = stft(speech), stft(noise)
     spec_y = spec_x + spec_b
     phi_xx, phi_bb = masked_scms(spec_y, ideal_ratio_mask(spec_x, spec_b))

@@ -8,7 +8,6 @@ import pytest
 from armear_jax import arm as A
 from armear_jax import pose_optimisation as O
 from armear_jax import simulation as S
-from armear_jax.room.propagation import transfer_function
 from tests import reference
 
 
@@ -76,7 +75,7 @@ def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_on
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-9 * want[0].max())
     assert np.all(want[1] > 1e-3 * want[0])  # the late speech is distorted
-    h = np.asarray(transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order), complex)  # [F, C]
+    h = np.asarray(O._transfer_functions(scene, mics)[0], complex)  # [F, C], with the talker's directivity
     rank_one = np.asarray(scene.speech_psd)[:, None, None] * np.einsum("fc,fd->fcd", h, np.conj(h))
     target, distortion, noise = (np.asarray(v) for v in O.predicted_distortion(jnp.asarray(rank_one),
                                                                                  jnp.asarray(phi_bb), 15, 0.0))
@@ -147,6 +146,30 @@ def test_pose_scene_refuses_a_diffuse_noise():
     scene = R.Scene(R.Talker((1.0, 0.0, 0.8)), (R.NoiseSource("drill"),))
     with pytest.raises(ValueError, match="diffuse"):
         O.pose_scene(scene)
+
+
+def test_the_proxies_model_the_talkers_directivity(setting):
+    """The rendered talker is a loudspeaker facing the base: turned away, both proxies must drop."""
+    import dataclasses
+
+    from armear_jax import room as R
+
+    world, scene, model, _ = setting
+    talker = world.scene.talker
+    away = tuple(-np.asarray(talker.facing()))
+    turned = O.pose_scene(dataclasses.replace(world.scene, talker=dataclasses.replace(talker, axis=away)))
+    q = jnp.asarray(A.named_pose("stat_1"), jnp.float32)
+    for objective in O.OBJECTIVES:
+        facing, back = (float(O.score_pose(model, q, s, objective=objective)) for s in (scene, turned))
+        assert back < facing - 0.2, (objective, facing, back)  # speech is mostly below the driver's beaming
+    assert float(jnp.sum(turned.late_speech)) == pytest.approx(float(jnp.sum(scene.late_speech)))  # same power
+    omni_late = O._diffuse_power(world.scene.room()) * np.asarray(scene.speech_psd)
+    ratio = np.asarray(scene.late_speech) / omni_late  # a loudspeaker's mean-square gain: 1 at low f, less above
+    assert ratio[0] == pytest.approx(1.0, abs=0.05) and ratio[-1] < 0.7 and np.all(np.diff(ratio) <= 1e-6)
+    noise = world.scene.noises[0]
+    mixed = dataclasses.replace(world.scene, noises=(noise, dataclasses.replace(noise, pattern=R.OMNI)))
+    with pytest.raises(ValueError, match="one directivity"):
+        O.pose_scene(mixed)
 
 
 def test_pose_files_round_trip_and_refuse_bad_content(tmp_path):
