@@ -8,25 +8,30 @@ set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
 export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable  # no EGL there; nothing here renders
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-[ -n "${SKIP_MASKER_CHECK:-}" ] || python - <<'PY'  # the cuDNN and scan maskers at the SSL study's batch shape (1,024 sequences x 375 frames)
+[ -n "${SKIP_MASKER_CHECK:-}" ] || python - <<'PY'  # the cuDNN and scan maskers at 4 and 256 sequences x 375 frames
 import dataclasses, jax, numpy as np
 from armear_jax import mask_net
 config, variables = mask_net.load_mask_net()
-x = jax.random.normal(jax.random.PRNGKey(0), (1024, 257, 375)) + 1j * jax.random.normal(jax.random.PRNGKey(1), (1024, 257, 375))
-masks = {b: np.asarray(jax.jit(lambda v, s: mask_net.predict_masks(dataclasses.replace(config, backend=b), v, s))(variables, x))
-         for b in ("cudnn", "scan")}
-print("masker cudnn vs scan at [1024, 257, 375]: max |diff|", float(np.abs(masks["cudnn"] - masks["scan"]).max()))
+for n in (4, 256):  # 1,024 at once asked for 55 GiB per backend
+    x = jax.random.normal(jax.random.PRNGKey(0), (n, 257, 375)) + 1j * jax.random.normal(jax.random.PRNGKey(1), (n, 257, 375))
+    masks = {}
+    for b in ("cudnn", "scan"):
+        masks[b] = np.asarray(jax.jit(lambda v, s: mask_net.predict_masks(dataclasses.replace(config, backend=b), v, s))(variables, x))
+        jax.clear_caches()
+    print(f"masker cudnn vs scan at [{n}, 257, 375]: max |diff|", float(np.abs(masks["cudnn"] - masks["scan"]).max()), flush=True)
 PY
 start=$(date +%s)
 if [ "${STUDY:-ssl}" = ssl ]; then
   mkdir -p "$OUT/ssl_paper"
   [ -f studies/ssl/results/paper/results.csv ] && cp studies/ssl/results/paper/results.csv "$OUT/ssl_paper/"
   timeout "${SSL_SECONDS:-540}" python -m studies.ssl --grid paper --batch "${BATCH:-128}" --out "$OUT/ssl_paper" 2>&1 \
-    | grep -v warp | tail -25
+    | grep -v warp > "$OUT/ssl_paper/log.txt"
+  grep -m1 "to do" "$OUT/ssl_paper/log.txt"; grep "^\[" "$OUT/ssl_paper/log.txt" | tail -2; tail -25 "$OUT/ssl_paper/log.txt"
 elif [ "$STUDY" = enhancement ]; then  # SI-SDR only: no Whisper on that machine
   mkdir -p "$OUT/enhancement_paper"
   [ -f studies/enhancement/results/paper/results.csv ] && cp studies/enhancement/results/paper/results.csv "$OUT/enhancement_paper/"
   timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --no-asr --batch "${BATCH:-40}" \
-    --out "$OUT/enhancement_paper" 2>&1 | grep -v warp | tail -25
+    --out "$OUT/enhancement_paper" 2>&1 | grep -v warp > "$OUT/enhancement_paper/log.txt"
+  head -5 "$OUT/enhancement_paper/log.txt"; grep "^\[" "$OUT/enhancement_paper/log.txt" | tail -3; tail -25 "$OUT/enhancement_paper/log.txt"
 fi
 echo "${STUDY:-ssl} paper grid: $(( $(date +%s) - start )) s wall"
