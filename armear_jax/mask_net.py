@@ -5,11 +5,14 @@ a dense layer to F outputs and a sigmoid, as in the paper (1024 hidden units, af
 The 16 channels of one recording go through as one batch (`predict_masks`). LSTM weights are
 one flat vector in cuDNN's layout, so the same parameters run on either backend:
 
-- ``"cudnn"``: `jax.experimental.rnn.lstm` (cuDNN on NVIDIA GPUs);
 - ``"scan"``: pure JAX, the input projections of all frames (and both directions) as one matrix
   product and only the recurrence in `lax.scan`; bf16 matmuls as an option. Runs everywhere.
+- ``"cudnn"``: `jax.experimental.rnn.lstm` (cuDNN on NVIDIA GPUs). **Not trusted**: on jax 0.11.2 with
+  an H100 (2026-12-15) its masks differ from the scan backend's by up to 0.98 on random input, at 4 and
+  at 256 sequences (`studies/gpu_run.sh` prints the comparison), while the scan backend on that GPU
+  reproduces this CPU's localisation results to 0.01°. It stays selectable for that comparison only.
 
-``"auto"`` picks cuDNN on GPU and the scan elsewhere. The ``causal`` configuration is
+``"auto"`` picks the scan on every platform until the cuDNN path agrees with it. The ``causal`` configuration is
 unidirectional and streams frame by frame (`stream_init` / `stream_update`), the paper's
 future work. Shapes: features and masks ``[B, T, F]``; `predict_masks` takes an STFT ``[C, F, T]``.
 """
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -68,9 +72,11 @@ MASK_NET_CONFIGS = {
 
 
 def _resolve_backend(config: MaskNetConfig) -> str:
-    if config.backend != "auto":
-        return config.backend
-    return "cudnn" if jax.default_backend() == "gpu" else "scan"
+    if config.backend == "cudnn":
+        warnings.warn("the cuDNN LSTM backend disagreed with the scan backend on the GPU (masks differ by up to "
+                      "0.98; see armear_jax.mask_net); use backend='scan' or 'auto' for results", stacklevel=3)
+        return "cudnn"
+    return "scan"
 
 
 def lstm_layers(weights: jax.Array, x: jax.Array, config: MaskNetConfig) -> jax.Array:

@@ -32,7 +32,8 @@ SECONDS = 3.0  # the paper's three-second segment
 # SCAN_ONLY: the studies run the masker on the scan backend on every machine. The first GPU run of the paper grid
 # (cuDNN backend, 1,024 sequences per call) gave DNN-mask azimuths that CPU reruns of the same mixtures do not
 # reproduce (they matched plain SRP-PHAT, as if the masks were empty), while the oracle and plain rows agreed;
-# gpu_run.sh now compares the two backends at that shape before a study.
+# gpu_run.sh compares the two backends: on jax 0.11.2 / H100 they differ by up to 0.98 at 4 and 256 sequences, so the
+# library's "auto" now means the scan everywhere (armear_jax.mask_net).
 
 
 def _error(estimate, truth):
