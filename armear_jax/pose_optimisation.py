@@ -1,8 +1,8 @@
 """Beyond the paper: score an arm pose by its predicted MVDR output SINR and optimise it by gradient.
 
 joint angles ``q [7]`` → mic positions (MJX forward kinematics, `arm.mic_positions`) → transfer
-functions ``[F, C]`` of the talker and each noise source (`room.transfer_function`, image sources, with the
-sources' directivity patterns and axes as the renderer has them)
+functions ``[F, C]`` of the talker and each noise source (`room.transfer_function`, image sources;
+optionally with the sources' directivity patterns and axes as the renderer has them)
 → oracle SCMs ``Φ_XX = s(f) h hᴴ``, ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + ε(f) I`` → the MVDR's
 narrow-band output SINR. ``ε`` is the noises' late reverberation, taken as spatially white (Sabine's
 diffuse power ``16π/R`` per unit source power, room constant ``R = S ᾱ / (1 - ᾱ)``, in the units where
@@ -45,7 +45,7 @@ from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
 from armear_jax.beamforming import LOADING, REFERENCE_MIC, mvdr_weights
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
-from armear_jax.room.directivity import Directivity
+from armear_jax.room.directivity import OMNI, Directivity
 from armear_jax.room.propagation import Shadowing, transfer_function
 from armear_jax.room.shoebox import Room
 from armear_jax.steering import SPEED_OF_SOUND
@@ -102,13 +102,16 @@ def _band_power(signal: np.ndarray, freqs, sample_rate: float) -> np.ndarray:
 
 
 def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES, order: int = 2,
-               floor_db: float = -30.0, sample_rate: float = SAMPLE_RATE) -> PoseScene:
+               floor_db: float = -30.0, sample_rate: float = SAMPLE_RATE, directivity: bool = False) -> PoseScene:
     """A `PoseScene` from a `room.Scene` (talker, point noise sources, SNR on sub-array A).
 
     `speech` ``[N]`` gives the talker's spectrum (default: the shipped test utterances); each noise's
     comes from its `industrial_noise`. The noise level follows the paper's rule at sub-array A (on
     the base, so the same for every pose); the sensor floor is `floor_db` below that noise power.
-    Noise only as a `NoiseSource` with a position (a diffuse source is refused).
+    Noise only as a `NoiseSource` with a position (a diffuse source is refused). `directivity` scores the
+    sources with their patterns (the renderer's loudspeakers); off by default: it made the SINR optimisation
+    about 4x slower (16 x 200 steps: 9.1 s against about 2 s) and did not change how well either proxy ranks
+    rendered poses in `studies/pose_optimisation` (agreement 56 → 53 % and 47 → 47 %).
     """
     from armear_jax.arm.kinematics import build_arm, mic_positions
     from armear_jax.arm.poses import named_pose
@@ -117,7 +120,7 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     if any(n.position is None for n in scene.noises):
         raise ValueError("`pose_scene` scores point noise sources; a diffuse NoiseSource (position None) is not "
                          "supported yet.")
-    if len({n.pattern for n in scene.noises}) > 1:
+    if directivity and len({n.pattern for n in scene.noises}) > 1:
         raise ValueError(f"`pose_scene` needs one directivity for all noises; got {[n.pattern for n in scene.noises]}.")
     if speech is None:
         from armear_jax.datasets import embedded_speech
@@ -128,7 +131,7 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     talker, talker_axis = f32(scene.talker.position), f32(scene.talker.facing())
     noises = f32([n.position for n in scene.noises]).reshape(-1, 3)
     noise_axes = f32([n.facing() for n in scene.noises]).reshape(-1, 3)
-    talker_pattern, noise_pattern = scene.talker.pattern, scene.noises[0].pattern
+    talker_pattern, noise_pattern = (scene.talker.pattern, scene.noises[0].pattern) if directivity else (OMNI, OMNI)
     speech_psd = _band_power(speech, freqs, sample_rate)
     noise_psd = np.stack([_band_power(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate), freqs,
                                       sample_rate) for n in scene.noises])

@@ -157,7 +157,10 @@ def test_the_proxies_model_the_talkers_directivity(setting):
     world, scene, model, _ = setting
     talker = world.scene.talker
     away = tuple(-np.asarray(talker.facing()))
-    turned = O.pose_scene(dataclasses.replace(world.scene, talker=dataclasses.replace(talker, axis=away)))
+    scene = O.pose_scene(world.scene, directivity=True)
+    turned = O.pose_scene(dataclasses.replace(world.scene, talker=dataclasses.replace(talker, axis=away)),
+                          directivity=True)
+    assert scene.talker_pattern == talker.pattern and O.pose_scene(world.scene).talker_pattern == R.OMNI
     q = jnp.asarray(A.named_pose("stat_1"), jnp.float32)
     for objective in O.OBJECTIVES:
         facing, back = (float(O.score_pose(model, q, s, objective=objective)) for s in (scene, turned))
@@ -169,7 +172,7 @@ def test_the_proxies_model_the_talkers_directivity(setting):
     noise = world.scene.noises[0]
     mixed = dataclasses.replace(world.scene, noises=(noise, dataclasses.replace(noise, pattern=R.OMNI)))
     with pytest.raises(ValueError, match="one directivity"):
-        O.pose_scene(mixed)
+        O.pose_scene(mixed, directivity=True)
 
 
 def test_pose_files_round_trip_and_refuse_bad_content(tmp_path):
