@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 ORDER = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
-LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)", "paper": "Optim. (paper's IK)", "stat_1": "Stat. 1", "stat_2": "Stat. 2",
+LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)", "paper": "Optim. (paper's IK)",
+         "stat_1": "Stat. 1", "stat_2": "Stat. 2",
          "stat_3": "Stat. 3", "square": "Stat. 4 (square)", "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
 
 
@@ -57,6 +58,11 @@ def _references(rows) -> str:
     return "\n".join(lines)
 
 
+def spearman(a, b) -> float:
+    """Spearman rank correlation of two equally long sequences (no ties expected)."""
+    return float(np.corrcoef(np.argsort(np.argsort(a)), np.argsort(np.argsort(b)))[0, 1])
+
+
 PROXIES = {"proxy_db": ("SINR proxy", "optim"), "proxy_sdr_db": ("distortion-aware SDR proxy", "optim_sdr")}
 
 
@@ -78,14 +84,14 @@ def _proxy_agreement(rows, column: str) -> tuple[str, list, list]:
             ys.append(dr)
         if len(case) >= 3:
             p, s = np.array(list(case.values())).T
-            rho.append(np.corrcoef(np.argsort(np.argsort(p)), np.argsort(np.argsort(s)))[0, 1])
+            rho.append(spearman(p, s))
     if not agree:
         return f"{name}: no rows.", xs, ys
-    spearman = f"{np.nanmean(rho):.2f}" if rho else "— (fewer than three devices per mixture)"
+    rank_text = f"{np.nanmean(rho):.2f}" if rho else "— (fewer than three devices per mixture)"
     devices = len(next(iter(by_case.values())))
     text = (f"{name}: {LABEL[optimised]} vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR agree on "
             f"which is better in {np.mean(agree) * 100:.0f} % of {len(agree)} mixtures; Spearman rank correlation of "
-            f"proxy and rendered SI-SDR over the {devices} 16-mic devices, mean over mixtures: {spearman}.")
+            f"proxy and rendered SI-SDR over the {devices} 16-mic devices, mean over mixtures: {rank_text}.")
     return text, xs, ys
 
 
