@@ -26,14 +26,15 @@ def _look(face):
     return q
 
 
-def test_gradient_through_the_whole_chain_matches_finite_differences(setting):
-    world, scene, _, _ = setting
+@pytest.mark.parametrize("objective", O.OBJECTIVES)
+def test_gradient_through_the_whole_chain_matches_finite_differences(setting, objective):
+    _, scene, _, _ = setting
     model = A.build_arm(dtype=jnp.float64)
     scene64 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
                                      scene)
     q = jnp.asarray(A.named_pose("home") + np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.15, 0.05]))
-    score = jax.jit(lambda q: O.score_pose(model, q, scene64))  # one compilation for the 14 evaluations
-    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene64)))(q)
+    score = jax.jit(lambda q: O.score_pose(model, q, scene64, objective=objective))  # one compilation, 14 calls
+    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene64, objective=objective)))(q)
     assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.linalg.norm(grad)) > 1e-3
     for i in range(7):
         e = jnp.zeros(7).at[i].set(1e-5)
@@ -84,24 +85,15 @@ def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_on
     np.testing.assert_allclose(target / noise, sinr, rtol=1e-4)  # the output SINR of the rank-1 MVDR
 
 
-def test_distortion_proxy_gradient_matches_finite_differences_and_rewards_proximity(setting):
-    world, scene, _, _ = setting
-    model = A.build_arm(dtype=jnp.float64)
-    scene64 = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
-                                     scene)
-    q = jnp.asarray(A.named_pose("home") + np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.15, 0.05]))
-    score = jax.jit(lambda q: O.score_pose(model, q, scene64, objective="sdr"))
-    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene64, objective="sdr")))(q)
-    assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.linalg.norm(grad)) > 1e-3
-    for i in (0, 1, 3, 5):
-        e = jnp.zeros(7).at[i].set(1e-5)
-        np.testing.assert_allclose(float(grad[i]), float((score(q + e) - score(q - e)) / 2e-5), rtol=2e-3, atol=2e-4)
+def test_distortion_proxy_rewards_proximity_in_a_reverberant_room(setting):
+    world, scene, model, _ = setting
+    score = jax.jit(lambda q: O.score_pose(model, q, scene, objective="sdr"))
     face = np.asarray(world.face)
     scores = []
     for reach in (0.6, 0.75, 0.9):  # reverberant room (RT60 0.4 s): nearer the face, less late speech per direct
         plan = A.listening_pose(model, face, _look(face), spec=A.ListeningSpec(reach=reach))
         assert plan.status == "ok", plan.reason
-        scores.append(float(score(jnp.asarray(plan.q))))
+        scores.append(float(score(jnp.asarray(plan.q, jnp.float32))))
     assert scores[0] < scores[1] < scores[2], scores
     with pytest.raises(ValueError, match="objective"):
         O.OptimiseConfig(objective="snr")
