@@ -179,6 +179,14 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
     def ours_stage(spec, m):
         return aj.apply_weights(aj.mvdr_weights(*aj.masked_scms(spec, m)), spec)
 
+    spec_f, masks_f = np.swapaxes(spec_np.astype(np.complex64), 0, 1), np.swapaxes(np.asarray(masks, np.float32), 0, 1)
+    speech_f, noise_f = masks_f * spec_f, (1 - masks_f) * spec_f  # [F, C, T]: the peer's SCM inputs, as numpy_mvdr
+    _, t_np_scms = timed(lambda: [x @ np.conj(np.swapaxes(x, 1, 2)) for x in (speech_f, noise_f)], repeats)
+    scms_fn = jax.jit(aj.masked_scms)
+    _, t_scms = timed(lambda: scms_fn(spec, masks), repeats)
+    row.update(numpy_scms_s=t_np_scms, ours_scms_s=t_scms)
+    print(f"  SCMs alone (2 x per-bin Gram): NumPy/BLAS {t_np_scms * 1e3:.1f} ms, ours {t_scms * 1e3:.2f} ms", flush=True)
+
     _, t_loop_stage = timed(loop_stage, 1)
     _, t_stage = timed(lambda: ours_stage(spec, masks), repeats)
     row.update(loop_reference_stage_s=t_loop_stage, ours_stage_s=t_stage, ratio_stage_vs_loop=t_loop_stage / t_stage)
@@ -256,6 +264,9 @@ def main() -> None:
     print(f"| MVDR from the STFT and masks (SCMs, weights, apply) vs the loop reference of tests/reference.py | "
           f"{r['loop_reference_stage_s'] * 1e3:.0f} ms | {r['ours_stage_s'] * 1e3:.2f} ms | "
           f"**{r['ratio_stage_vs_loop']:.0f}x** | | |")
+    print("| the two SCMs alone (per-bin Gram of [257, 16, T], twice) vs NumPy's batched complex matmul (BLAS) | "
+          f"{r['numpy_scms_s'] * 1e3:.1f} ms | {r['ours_scms_s'] * 1e3:.2f} ms | "
+          f"**{r['numpy_scms_s'] / r['ours_scms_s']:.1f}x** | | |")
     if results["batch"]:
         b = results["batch"]
         print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "
