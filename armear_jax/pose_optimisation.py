@@ -16,11 +16,12 @@ does not move, so a pose cannot "win" by leaving the noise behind at every mic.
 A second, distortion-aware proxy (``objective="sdr"``) models what limits the rendered MVDR: the late
 reverberant speech, which no 32 ms filter can keep distortionless. Its speech SCM is
 ``Φ_XX = s(f) (h hᴴ + λ Γ)`` and its noise SCM ``Φ_BB = Σ_k n_k(f) g_k g_kᴴ + λ Σ_k n_k(f) Γ + σ² I``, with
-λ Sabine's diffuse power times the source pattern's mean-square gain over the sphere, Γ the diffuse (sinc) coherence of the mics and σ² the sensor floor. The Souden
-MVDR ``w`` of these SCMs at the reference mic then leaves speech distortion ``(w - u)ᴴ Φ_XX (w - u)`` and
-residual noise ``wᴴ Φ_BB w`` (u: the reference's unit vector); the score is the broadband ratio of the
-reference's speech power to their sum, in dB, the model's SDR against the reverberant image at the
-reference (what SI-SDR measures). It takes a C x C solve per bin.
+λ Sabine's diffuse power times the source pattern's mean-square gain over the sphere, Γ the diffuse (sinc)
+coherence of the mics and σ² the sensor floor. The Souden MVDR ``w`` of these SCMs at the reference mic
+then leaves speech distortion ``(w - u)ᴴ Φ_XX (w - u)`` and residual noise ``wᴴ Φ_BB w`` (u: the reference's
+unit vector); the score is the broadband ratio of the reference's speech power to their sum, in dB, the
+model's SDR against the reverberant image at the reference (what SI-SDR measures). It takes a C x C solve
+per bin.
 
 `optimise_pose` runs Adam on ``-score + penalties`` from several starts at once (`jax.vmap`):
 joint limits by reparametrisation (``q = mid + half tanh z``), squared-hinge penalties on the
@@ -52,7 +53,8 @@ from armear_jax.steering import SPEED_OF_SOUND
 from armear_jax.stft import SAMPLE_RATE
 
 __all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "RenderedObjective", "rendered_objective",
-           "rendered_si_sdr", "proxy_of_positions", "predicted_distortion", "OBJECTIVES", "OptimiseConfig", "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
+           "rendered_si_sdr", "proxy_of_positions", "predicted_distortion", "OBJECTIVES", "OptimiseConfig",
+           "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
 
 SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
 
@@ -121,7 +123,8 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
         raise ValueError("`pose_scene` scores point noise sources; a diffuse NoiseSource (position None) is not "
                          "supported yet.")
     if directivity and len({n.pattern for n in scene.noises}) > 1:
-        raise ValueError(f"`pose_scene` needs one directivity for all noises; got {[n.pattern for n in scene.noises]}.")
+        raise ValueError(f"`pose_scene` needs one directivity for all noises; got "
+                         f"{[n.pattern for n in scene.noises]}.")
     if speech is None:
         from armear_jax.datasets import embedded_speech
 
@@ -168,8 +171,8 @@ def _diffuse_power(room: Room) -> float:
 
 def _transfer_functions(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Array, jax.Array]:
     """The talker's ``h [F, C]`` and the noises' ``g [K, F, C]`` at mics ``[C, 3]``, with the sources' patterns."""
-    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order, source_pattern=scene.talker_pattern,
-                          source_axis=scene.talker_axis, **patterns)
+    h = transfer_function(scene.room, scene.talker, mics, scene.freqs, scene.order,
+                          source_pattern=scene.talker_pattern, source_axis=scene.talker_axis, **patterns)
     g = jax.vmap(lambda p, a: transfer_function(scene.room, p, mics, scene.freqs, scene.order,
                                                 source_pattern=scene.noise_pattern, source_axis=a, **patterns))(
         scene.noises, scene.noise_axes)
@@ -221,8 +224,8 @@ def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = 
     """The Souden MVDR's target power, speech distortion and residual noise per bin, each ``[F]``.
 
     ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target
-    ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX the distortion is zero and
-    target / noise is the narrow-band output SINR.
+    ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX
+    the distortion is zero and target / noise is the narrow-band output SINR.
     """
     w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
     error = w - jax.nn.one_hot(reference, w.shape[-1], dtype=w.dtype)[None]
@@ -291,7 +294,6 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     from armear_jax.arm.kinematics import build_arm, mic_positions
     from armear_jax.arm.poses import named_pose
     from armear_jax.room.industrial import industrial_noise
-    from armear_jax.room.propagation import convolve, room_impulse_response
 
     n = int(seconds * SAMPLE_RATE)
     speech = jnp.asarray(np.asarray(speech, np.float32)[:n])
@@ -300,15 +302,23 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     noises = jnp.asarray(np.stack([industrial_noise(s.kind, n, s.seed) for s in world_scene.noises]), jnp.float32)
     length = int(0.2 * SAMPLE_RATE)
     array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
-    def image(src, axis, pattern, sig):
-        return convolve(sig, room_impulse_response(pose.room, src, array_a, length, order, source_pattern=pattern,
-                                                   source_axis=axis))
-
-    speech_a = float(jnp.sum(image(pose.talker, pose.talker_axis, pose.talker_pattern, speech) ** 2))
-    noise_a = float(sum(jnp.sum(image(p, a, pose.noise_pattern, x) ** 2)
-                        for p, a, x in zip(pose.noises, pose.noise_axes, noises)))
+    speech_a, noise_a = (float(jnp.sum(x**2)) for x in _rendered_images(pose, array_a, speech, noises, length, order))
     gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
     return RenderedObjective(pose, speech, noises * jnp.float32(gain), length, order)
+
+
+def _rendered_images(scene: PoseScene, mics: jax.Array, speech: jax.Array, noises: jax.Array, length: int,
+                     order: int) -> tuple[jax.Array, jax.Array]:
+    """Speech and summed noise images ``[C, N]`` at mics ``[C, 3]``: dry `speech` ``[N]`` and `noises` ``[K, N]``
+    through RIRs of `length` samples and `order` images (the sources' patterns, no stochastic tail)."""
+    from armear_jax.room.propagation import convolve, room_impulse_response
+
+    def image(source, axis, pattern, signal):
+        return convolve(signal, room_impulse_response(scene.room, source, mics, length, order, source_pattern=pattern,
+                                                      source_axis=axis))
+
+    noise = jax.vmap(lambda p, a, x: image(p, a, scene.noise_pattern, x))(scene.noises, scene.noise_axes, noises)
+    return image(scene.talker, scene.talker_axis, scene.talker_pattern, speech), jnp.sum(noise, axis=0)
 
 
 def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, reference: int = 15) -> jax.Array:
@@ -317,22 +327,15 @@ def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, r
     Pure JAX (RIRs of `objective.order` images with the sources' patterns, no stochastic tail, oracle IRMs,
     Souden MVDR, SI-SDR against the speech image at the reference): jit, vmap over poses and grad all apply.
     """
-    from armear_jax.beamforming import apply_weights, mvdr_weights
+    from armear_jax.beamforming import apply_weights
     from armear_jax.covariance import masked_scms
     from armear_jax.masks import ideal_ratio_mask
     from armear_jax.metrics import si_sdr
-    from armear_jax.room.propagation import convolve, room_impulse_response
     from armear_jax.stft import istft, stft
 
     mics = forward_kinematics(arm, q).mic_positions.astype(objective.speech.dtype)
-    scene = objective.scene
-    def image(src, axis, pattern, sig):
-        return convolve(sig, room_impulse_response(scene.room, src, mics, objective.length, objective.order,
-                                                   source_pattern=pattern, source_axis=axis))
-
-    speech = image(scene.talker, scene.talker_axis, scene.talker_pattern, objective.speech)
-    noise = jnp.sum(jax.vmap(lambda p, a, x: image(p, a, scene.noise_pattern, x))(scene.noises, scene.noise_axes,
-                                                                                 objective.noises), axis=0)
+    speech, noise = _rendered_images(objective.scene, mics, objective.speech, objective.noises, objective.length,
+                                     objective.order)
     spec_x, spec_b = stft(speech), stft(noise)
     spec_y = spec_x + spec_b
     phi_xx, phi_bb = masked_scms(spec_y, ideal_ratio_mask(spec_x, spec_b))
@@ -416,7 +419,8 @@ def _penalty(arm, q, environment: Environment, margins: Margins, slack: float, f
 
 def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, initial=None,
                   margins: Margins = Margins(), config: OptimiseConfig = OptimiseConfig()) -> OptimisedPose:
-    """Maximise `score_pose` (`config.objective`) from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose) plus random ones.
+    """Maximise `score_pose` (`config.objective`) from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose)
+    plus random ones.
 
     `environment.talker` should be the face (the stand-off is kept from it). Returns the best start
     that passes `check_pose`; `q` is None when none does (then nothing may be deployed).

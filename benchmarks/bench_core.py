@@ -179,13 +179,15 @@ def bench_mvdr(mixture, masks, repeats: int) -> dict:
     def ours_stage(spec, m):
         return aj.apply_weights(aj.mvdr_weights(*aj.masked_scms(spec, m)), spec)
 
-    spec_f, masks_f = np.swapaxes(spec_np.astype(np.complex64), 0, 1), np.swapaxes(np.asarray(masks, np.float32), 0, 1)
-    speech_f, noise_f = masks_f * spec_f, (1 - masks_f) * spec_f  # [F, C, T]: the peer's SCM inputs, as numpy_mvdr
+    spec_f = np.swapaxes(spec_np.astype(np.complex64), 0, 1)  # [F, C, T]
+    masks_f = np.swapaxes(np.asarray(masks, np.float32), 0, 1)
+    speech_f, noise_f = masks_f * spec_f, (1 - masks_f) * spec_f  # the peer's SCM inputs, as in numpy_mvdr
     _, t_np_scms = timed(lambda: [x @ np.conj(np.swapaxes(x, 1, 2)) for x in (speech_f, noise_f)], repeats)
     scms_fn = jax.jit(aj.masked_scms)
     _, t_scms = timed(lambda: scms_fn(spec, masks), repeats)
     row.update(numpy_scms_s=t_np_scms, ours_scms_s=t_scms)
-    print(f"  SCMs alone (2 x per-bin Gram): NumPy/BLAS {t_np_scms * 1e3:.1f} ms, ours {t_scms * 1e3:.2f} ms", flush=True)
+    print(f"  SCMs alone (2 x per-bin Gram): NumPy/BLAS {t_np_scms * 1e3:.1f} ms, ours {t_scms * 1e3:.2f} ms",
+          flush=True)
 
     _, t_loop_stage = timed(loop_stage, 1)
     _, t_stage = timed(lambda: ours_stage(spec, masks), repeats)

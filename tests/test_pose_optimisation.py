@@ -81,7 +81,8 @@ def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_on
     target, distortion, noise = (np.asarray(v) for v in O.predicted_distortion(jnp.asarray(rank_one),
                                                                                  jnp.asarray(phi_bb), 15, 0.0))
     np.testing.assert_array_less(distortion, 1e-6 * target)  # distortionless
-    sinr = np.asarray(scene.speech_psd) * np.real(np.einsum("fc,fc->f", np.conj(h), np.linalg.solve(phi_bb, h[..., None])[..., 0]))
+    whitened = np.linalg.solve(phi_bb, h[..., None])[..., 0]  # Φ_BB⁻¹ h
+    sinr = np.asarray(scene.speech_psd) * np.real(np.einsum("fc,fc->f", np.conj(h), whitened))
     np.testing.assert_allclose(target / noise, sinr, rtol=1e-4)  # the output SINR of the rank-1 MVDR
 
 
@@ -191,7 +192,8 @@ def test_optimise_pose_and_score_pose_commands(tmp_path):
     scene = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
     out = tmp_path / "pose.json"
     run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *scene, "--starts", "4",
-                          "--steps", "40", "--objective", "sdr", "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+                          "--steps", "40", "--objective", "sdr", "--out", str(out)], capture_output=True, text=True,
+                         env=env, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "paper's IK pose: ok" in run.stdout and out.with_suffix(".png").stat().st_size > 10_000
     q = A.load_pose_file(out)

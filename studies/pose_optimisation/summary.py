@@ -10,8 +10,8 @@ import numpy as np
 
 ORDER = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
 LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)", "paper": "Optim. (paper's IK)",
-         "stat_1": "Stat. 1", "stat_2": "Stat. 2",
-         "stat_3": "Stat. 3", "square": "Stat. 4 (square)", "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
+         "stat_1": "Stat. 1", "stat_2": "Stat. 2", "stat_3": "Stat. 3", "square": "Stat. 4 (square)",
+         "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
 
 
 def load(path) -> list[dict]:
