@@ -23,11 +23,16 @@ unit vector); the score is the broadband ratio of the reference's speech power t
 model's SDR against the reverberant image at the reference (what SI-SDR measures). It takes a C x C solve
 per bin.
 
+The third objective, `rendered_si_sdr`, is the metric itself on a short utterance: RIRs (images plus the
+renderer's diffuse tail in R fixed realisations), oracle-mask Souden MVDR in the STFT domain, SI-SDR at the
+reference, averaged over the realisations. It is about a second per pose and gradient on the CPU, so it
+refines a few poses the proxies found rather than searching from random starts.
+
 `optimise_pose` runs Adam on ``-score + penalties`` from several starts at once (`jax.vmap`):
 joint limits by reparametrisation (``q = mid + half tanh z``), squared-hinge penalties on the
 `arm.clearances` (self-collision, table, walls, floor, stand-off to the face, workspace) and,
-optionally, on the face leaving the wrist camera's view. The best start whose final pose passes
-`arm.check_pose` is returned; never an unsafe pose.
+optionally, on the face leaving the wrist camera's view. Each start keeps its best iterate with zero
+penalty; the best of those that passes `arm.check_pose` is returned; never an unsafe pose.
 """
 
 from __future__ import annotations
@@ -53,8 +58,9 @@ from armear_jax.steering import SPEED_OF_SOUND
 from armear_jax.stft import SAMPLE_RATE
 
 __all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "RenderedObjective", "rendered_objective",
-           "rendered_si_sdr", "proxy_of_positions", "predicted_distortion", "OBJECTIVES", "OptimiseConfig",
-           "OptimisedPose", "optimise_pose", "SCORE_FREQUENCIES"]
+           "rendered_si_sdr", "rendered_si_sdr_of_positions", "proxy_of_positions", "predicted_distortion",
+           "OBJECTIVES", "OPTIMISER_OBJECTIVES", "OptimiseConfig", "OptimisedPose", "optimise_pose",
+           "SCORE_FREQUENCIES"]
 
 SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
 
@@ -251,6 +257,7 @@ def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = 
 
 
 OBJECTIVES = ("sinr", "sdr")
+OPTIMISER_OBJECTIVES = (*OBJECTIVES, "rendered")
 
 
 def proxy_of_positions(mics: jax.Array, scene: PoseScene, objective: str = "sinr", **patterns) -> jax.Array:
@@ -278,19 +285,29 @@ def _score_batch(arm, qs, scene, objective):
 class RenderedObjective(eqx.Module):
     """The second objective's inputs: `scene` (room, sources, noise levels), the dry talker signal
     `speech` ``[N]`` and the noise signals `noises` ``[K, N]`` (already at the paper's level), the RIR
-    `length` and image `order` (no stochastic tail: deterministic and differentiable)."""
+    `length` and image `order`, and `keys` ``[R, 2]``: the PRNG keys of R fixed realisations of the diffuse
+    tail, over which the SI-SDR is averaged (None: images only). Deterministic, and differentiable in the mic
+    positions."""
 
     scene: PoseScene
     speech: jax.Array
     noises: jax.Array
+    keys: jax.Array | None
     length: int = eqx.field(static=True)
     order: int = eqx.field(static=True)
 
 
 def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds: float = 1.5,
-                       order: int = 3) -> RenderedObjective:
+                       order: int = 6, tail: bool = True, seed: int = 0, realisations: int = 1) -> RenderedObjective:
     """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `industrial_noise`,
-    the noise gain by the paper's rule on sub-array A (rendered at this order)."""
+    the noise gain by the paper's rule on sub-array A (rendered the same way, first realisation).
+
+    With `tail` the RIRs are as long as the room's RT60 (+ 50 ms) and the images beyond `order` fade into
+    the renderer's diffuse stochastic tail, in `realisations` draws from PRNG keys ``seed, seed + 1, ...``
+    (`room.render` draws one from ``scene.seed``); without it, 0.2 s of images. One realisation ranks poses
+    only as well as another realisation would (`studies/pose_optimisation`): average several to aim at the
+    expected SI-SDR.
+    """
     from armear_jax.arm.kinematics import build_arm, mic_positions
     from armear_jax.arm.poses import named_pose
     from armear_jax.room.industrial import industrial_noise
@@ -300,42 +317,66 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     if speech.shape[0] < n:
         raise ValueError(f"`speech` must have at least {n} samples ({seconds} s); got {speech.shape[0]}.")
     noises = jnp.asarray(np.stack([industrial_noise(s.kind, n, s.seed) for s in world_scene.noises]), jnp.float32)
-    length = int(0.2 * SAMPLE_RATE)
+    length = int(np.ceil((0.05 + world_scene.rt60) * SAMPLE_RATE)) if tail else int(0.2 * SAMPLE_RATE)
+    if realisations < 1:
+        raise ValueError(f"`realisations` must be at least 1; got {realisations}.")
+    keys = jnp.stack([jax.random.PRNGKey(seed + r) for r in range(realisations)]) if tail else None
     array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
-    speech_a, noise_a = (float(jnp.sum(x**2)) for x in _rendered_images(pose, array_a, speech, noises, length, order))
+    unscaled = RenderedObjective(pose, speech, noises, keys, length, order)
+    speech_a, noise_a = (float(jnp.sum(x**2)) for x in _rendered_images(unscaled, array_a,
+                                                                          None if keys is None else keys[0]))
     gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
-    return RenderedObjective(pose, speech, noises * jnp.float32(gain), length, order)
+    return dataclasses.replace(unscaled, noises=noises * jnp.float32(gain))
 
 
-def _rendered_images(scene: PoseScene, mics: jax.Array, speech: jax.Array, noises: jax.Array, length: int,
-                     order: int) -> tuple[jax.Array, jax.Array]:
-    """Speech and summed noise images ``[C, N]`` at mics ``[C, 3]``: dry `speech` ``[N]`` and `noises` ``[K, N]``
-    through RIRs of `length` samples and `order` images (the sources' patterns, no stochastic tail)."""
+def _rendered_images(objective: RenderedObjective, mics: jax.Array, key: jax.Array | None) -> tuple[jax.Array,
+                                                                                                  jax.Array]:
+    """Speech and summed noise images ``[C, N]`` at mics ``[C, 3]`` for `objective`'s dry signals (the sources'
+    patterns; with a `key`, the tail's realisation split per source as `room.render` splits it)."""
     from armear_jax.room.propagation import convolve, room_impulse_response
 
-    def image(source, axis, pattern, signal):
-        return convolve(signal, room_impulse_response(scene.room, source, mics, length, order, source_pattern=pattern,
-                                                      source_axis=axis))
+    scene, tail = objective.scene, key is not None
+    keys = jax.random.split(key, 1 + scene.noises.shape[0]) if tail else [None] * (1 + scene.noises.shape[0])
 
-    noise = jax.vmap(lambda p, a, x: image(p, a, scene.noise_pattern, x))(scene.noises, scene.noise_axes, noises)
-    return image(scene.talker, scene.talker_axis, scene.talker_pattern, speech), jnp.sum(noise, axis=0)
+    def image(source, axis, pattern, signal, key):
+        return convolve(signal, room_impulse_response(scene.room, source, mics, objective.length, objective.order,
+                                                      tail=tail, key=key, source_pattern=pattern, source_axis=axis))
+
+    noise = sum(image(p, a, scene.noise_pattern, x, k)
+                for p, a, x, k in zip(scene.noises, scene.noise_axes, objective.noises, keys[1:]))
+    return image(scene.talker, scene.talker_axis, scene.talker_pattern, objective.speech, keys[0]), noise
 
 
-def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective, reference: int = 15) -> jax.Array:
+def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective,
+                    reference: int = REFERENCE_MIC) -> jax.Array:
     """SI-SDR (dB) of the oracle-mask MVDR output at `reference` for a short rendered utterance at pose `q`.
 
-    Pure JAX (RIRs of `objective.order` images with the sources' patterns, no stochastic tail, oracle IRMs,
-    Souden MVDR, SI-SDR against the speech image at the reference): jit, vmap over poses and grad all apply.
+    Pure JAX (RIRs of `objective.order` images with the sources' patterns and the fixed tail realisations,
+    oracle IRMs, Souden MVDR, SI-SDR against the speech image at the reference, averaged over the realisations):
+    jit, vmap over poses and grad all apply.
     """
+    return rendered_si_sdr_of_positions(forward_kinematics(arm, q).mic_positions, objective, reference)
+
+
+def rendered_si_sdr_of_positions(mics: jax.Array, objective: RenderedObjective,
+                                 reference: int = REFERENCE_MIC) -> jax.Array:
+    """`rendered_si_sdr` for any omni mics ``[C, 3]`` (e.g. a fixed array), in dB (the mean over the tail's
+    realisations)."""
+    mics = mics.astype(objective.speech.dtype)
+    if objective.keys is None:
+        return _rendered_si_sdr_once(mics, objective, None, reference)
+    return jnp.mean(jax.vmap(lambda key: _rendered_si_sdr_once(mics, objective, key, reference))(objective.keys))
+
+
+def _rendered_si_sdr_once(mics: jax.Array, objective: RenderedObjective, key: jax.Array | None,
+                          reference: int) -> jax.Array:
     from armear_jax.beamforming import apply_weights
     from armear_jax.covariance import masked_scms
     from armear_jax.masks import ideal_ratio_mask
     from armear_jax.metrics import si_sdr
     from armear_jax.stft import istft, stft
 
-    mics = forward_kinematics(arm, q).mic_positions.astype(objective.speech.dtype)
-    speech, noise = _rendered_images(objective.scene, mics, objective.speech, objective.noises, objective.length,
-                                     objective.order)
+    speech, noise = _rendered_images(objective, mics, key)
     spec_x, spec_b = stft(speech), stft(noise)
     spec_y = spec_x + spec_b
     phi_xx, phi_bb = masked_scms(spec_y, ideal_ratio_mask(spec_x, spec_b))
@@ -354,7 +395,8 @@ class OptimiseConfig:
       slack: extra clearance the penalties ask for beyond `Margins`, so the final check passes.
       face_in_view_deg: if set, the face must stay within this angle of the wrist camera's axis.
       seed: random starts.
-      objective: the score maximised, "sinr" or "sdr" (`score_pose`).
+      objective: the score maximised: "sinr" or "sdr" (`score_pose` on a `PoseScene`) or "rendered"
+        (`rendered_si_sdr` on a `RenderedObjective`; slower, so usually a refinement from a few given starts).
     """
 
     starts: int = 16
@@ -367,8 +409,8 @@ class OptimiseConfig:
     objective: str = "sinr"
 
     def __post_init__(self):
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"`objective` must be one of {OBJECTIVES}; got {self.objective!r}.")
+        if self.objective not in OPTIMISER_OBJECTIVES:
+            raise ValueError(f"`objective` must be one of {OPTIMISER_OBJECTIVES}; got {self.objective!r}.")
 
 
 class OptimisedPose(NamedTuple):
@@ -382,6 +424,19 @@ class OptimisedPose(NamedTuple):
     safe: np.ndarray
     trace: np.ndarray
     report: SafetyReport | None
+
+
+def _objective_score(arm: ArmModel, q: jax.Array, target, objective: str) -> jax.Array:
+    """`score_pose` (a `PoseScene` target) or `rendered_si_sdr` (a `RenderedObjective`) at `q` ``[7]``."""
+    if objective == "rendered":
+        return rendered_si_sdr(arm, q, target, target.scene.reference)
+    return score_pose(arm, q, target, objective=objective)
+
+
+def _check_target(target, objective: str) -> None:
+    wanted = RenderedObjective if objective == "rendered" else PoseScene
+    if not isinstance(target, wanted):
+        raise TypeError(f"objective {objective!r} scores a {wanted.__name__}; got a {type(target).__name__}.")
 
 
 def _bounds(margin: float):
@@ -417,14 +472,16 @@ def _penalty(arm, q, environment: Environment, margins: Margins, slack: float, f
     return total
 
 
-def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, initial=None,
+def optimise_pose(arm: ArmModel, scene, environment: Environment, initial=None,
                   margins: Margins = Margins(), config: OptimiseConfig = OptimiseConfig()) -> OptimisedPose:
-    """Maximise `score_pose` (`config.objective`) from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose)
-    plus random ones.
+    """Maximise `config.objective` from `initial` ``[S0, 7]`` poses (e.g. the paper's IK pose) plus random ones.
 
-    `environment.talker` should be the face (the stand-off is kept from it). Returns the best start
-    that passes `check_pose`; `q` is None when none does (then nothing may be deployed).
+    `scene` is a `PoseScene` for the proxies or a `RenderedObjective` for "rendered". `environment.talker`
+    should be the face (the stand-off is kept from it). Each start keeps its best iterate that meets every
+    penalised clearance with the slack (its last one if none does); the best of those that pass `check_pose`
+    is returned, `q` None when none does (then nothing may be deployed).
     """
+    _check_target(scene, config.objective)
     limited, mid, half = _bounds(margins.joint + config.slack)
     initial = np.zeros((0, 7)) if initial is None else np.atleast_2d(np.asarray(initial, float))
     if initial.shape[1:] != (7,):
@@ -437,10 +494,10 @@ def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, ini
     face_cos = None if config.face_in_view_deg is None else float(np.cos(np.deg2rad(config.face_in_view_deg)))
     z0 = jax.vmap(lambda q: _to_z(q, limited, mid, half))(starts)
     with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 step counts
-        zs, trace = _run_adam(arm, scene, environment, margins, config.slack, face_cos, config.learning_rate,
-                              config.penalty_weight, config.steps, config.objective, z0, limited, mid, half)
+        zs, final, trace = _run_adam(arm, scene, environment, margins, config.slack, face_cos, config.learning_rate,
+                                     config.penalty_weight, config.steps, config.objective, z0, limited, mid, half)
     qs = np.asarray(jax.vmap(lambda z: _to_q(z, limited, mid, half))(zs), float)
-    final = np.asarray(score_poses(arm, qs, scene, config.objective))
+    final = np.asarray(final, float)
     reports = [check_pose(arm, q, environment, margins) for q in qs]
     safe = np.array([r.ok for r in reports])
     trace = np.asarray(trace)
@@ -450,27 +507,38 @@ def optimise_pose(arm: ArmModel, scene: PoseScene, environment: Environment, ini
     return OptimisedPose(qs[best], float(final[best]), best, final, safe, trace, reports[best])
 
 
-@functools.partial(jax.jit, static_argnames=("environment", "margins", "slack", "face_cos", "learning_rate",
+@functools.partial(jax.jit, static_argnames=("margins", "slack", "face_cos", "learning_rate",
                                              "penalty_weight", "steps", "objective"))
 def _run_adam(arm, scene, environment, margins, slack, face_cos, learning_rate, penalty_weight, steps, objective, z0,
               limited, mid, half):
+    """Adam from each start ``z0 [S, 7]``; returns each start's kept ``z [S, 7]`` and its score ``[S]`` (the best
+    iterate with zero penalty, else the last), and the trace ``[steps, S]`` of scores."""
     optimiser = optax.adam(learning_rate)
 
     def loss(z):
         q = _to_q(z, limited, mid, half)
-        score = score_pose(arm, q, scene, objective=objective)
-        return -score + penalty_weight * _penalty(arm, q, environment, margins, slack, face_cos), score
+        score = _objective_score(arm, q, scene, objective)
+        penalty = _penalty(arm, q, environment, margins, slack, face_cos)
+        return -score + penalty_weight * penalty, (score, penalty)
 
     def one_start(z):
         def step(carry, _):
-            z, state = carry
-            (_, score), grad = jax.value_and_grad(loss, has_aux=True)(z)
+            z, state, kept, kept_score, feasible = carry
+            (_, (score, penalty)), grad = jax.value_and_grad(loss, has_aux=True)(z)
+            better = (penalty == 0.0) & ((score > kept_score) | ~feasible)
+            kept = jnp.where(better | ~(feasible | (penalty == 0.0)), z, kept)
+            kept_score = jnp.where(better | ~(feasible | (penalty == 0.0)), score, kept_score)
+            feasible = feasible | (penalty == 0.0)
             grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
             updates, state = optimiser.update(grad, state, z)
-            return (optax.apply_updates(z, updates), state), score
+            return (optax.apply_updates(z, updates), state, kept, kept_score, feasible), score
 
-        (z, _), scores = jax.lax.scan(step, (z, optimiser.init(z)), None, length=steps)
-        return z, scores
+        carry = (z, optimiser.init(z), z, jnp.asarray(-jnp.inf, z.dtype), jnp.asarray(False))
+        (z, _, kept, kept_score, feasible), scores = jax.lax.scan(step, carry, None, length=steps)
+        last = _objective_score(arm, _to_q(z, limited, mid, half), scene, objective)
+        last_ok = _penalty(arm, _to_q(z, limited, mid, half), environment, margins, slack, face_cos) == 0.0
+        use_last = ~feasible | (last_ok & (last > kept_score))
+        return jnp.where(use_last, z, kept), jnp.where(use_last, last, kept_score), scores
 
-    zs, traces = jax.vmap(one_start)(z0)
-    return zs, traces.T
+    zs, final, traces = jax.vmap(one_start)(z0)
+    return zs, final, traces.T

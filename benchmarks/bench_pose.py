@@ -7,7 +7,8 @@ Ours: `optimise_pose`, 16 starts x 200 Adam steps through MJX kinematics and the
 `jax.grad`, vmapped (compile time apart). Peer: SciPy's L-BFGS-B on the same jitted score with
 finite-difference gradients and the same penalties, one start at a time (what a user without
 autodiff would run), from the same 16 starts. Prints time, best safe score, and the ratio, for the
-SINR objective and for the distortion-aware SDR objective (`objective="sdr"`).
+SINR objective and for the distortion-aware SDR objective (`objective="sdr"`). For the rendered objective
+(`rendered_si_sdr`), one `jax.grad` gradient against central finite differences, and the study's refinement.
 """
 
 from __future__ import annotations
@@ -81,10 +82,66 @@ def bench(objective: str) -> None:
     print(f"\nratio (peer time / ours): {peer / ours:.1f}x; target: ours within 5 s on the 2-core CPU after compilation")
 
 
+def bench_rendered(realisations: int = 2, steps: int = 12) -> None:
+    """The rendered objective: one gradient by `jax.grad` against central finite differences (14 more
+    evaluations of the same jitted objective, what a user without autodiff needs), and the refinement the
+    study runs (the paper's pose and two more starts x `steps` Adam steps)."""
+    import jax
+    import jax.numpy as jnp
+
+    from armear_jax import arm as A
+    from armear_jax import datasets as D
+    from armear_jax import pose_optimisation as O
+    from armear_jax import simulation as S
+
+    world = S.make_world(60.0, 250.0, "drill", 0.0)
+    model = A.build_arm()
+    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                room_max=world.environment.room_max)
+    look = A.named_pose("face_detection").copy()
+    look[0] = -np.deg2rad(60.0)
+    paper = A.listening_pose(model, np.asarray(world.face), look, environment).q
+    speech = np.concatenate([u.load() for u in D.embedded_speech("train")[:2]])
+    objective = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True), speech, seconds=1.0,
+                                     realisations=realisations, seed=10_000)
+    value = jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))
+    grad = jax.jit(jax.grad(lambda q: O.rendered_si_sdr(model, q, objective)))
+    q = jnp.asarray(paper, jnp.float32)
+    jax.block_until_ready((value(q), grad(q)))
+
+    def timed(f, repeats=3):
+        runs = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            f()
+            runs.append(time.perf_counter() - start)
+        return float(np.median(runs))
+
+    ours = timed(lambda: jax.block_until_ready(grad(q)))
+    steps_fd = [jnp.zeros(7).at[i].set(h) for i in range(7) for h in (1e-3, -1e-3)]
+    peer = timed(lambda: [jax.block_until_ready(value(q + e)) for e in steps_fd])
+    starts = np.stack([paper, A.named_pose("stat_1"), A.named_pose("stat_3")])
+    config = O.OptimiseConfig(starts=3, steps=steps, learning_rate=0.02, objective="rendered")
+    start = time.perf_counter()
+    O.optimise_pose(model, objective, environment, starts, config=config)
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    result = O.optimise_pose(model, objective, environment, starts, config=config)
+    refine = time.perf_counter() - start
+    print(f"\nobjective: rendered SI-SDR (1 s of speech, order 6 + the diffuse tail, {realisations} realisations)")
+    print("| method | time |\n|---|---|")
+    print(f"| ours: one gradient, jax.grad | {ours:.2f} s |")
+    print(f"| peer: one gradient by central finite differences (14 evaluations) | {peer:.2f} s |")
+    print(f"| ours: refinement, 3 starts x {steps} Adam steps (the study's) | {refine:.1f} s (compile "
+          f"{first - refine:.1f} s); {float(value(q)):.2f} dB at the paper's pose -> {result.score:.2f} dB |")
+    print(f"\nratio (finite differences / jax.grad): {peer / ours:.1f}x")
+
+
 def main() -> None:
     print(f"machine: {machine()}", flush=True)
     for objective in ("sinr", "sdr"):
         bench(objective)
+    bench_rendered()
 
 
 if __name__ == "__main__":

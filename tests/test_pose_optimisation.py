@@ -192,12 +192,14 @@ def test_optimise_pose_and_score_pose_commands(tmp_path):
     scene = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
     out = tmp_path / "pose.json"
     run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *scene, "--starts", "4",
-                          "--steps", "40", "--objective", "sdr", "--out", str(out)], capture_output=True, text=True,
-                         env=env, timeout=600)
+                          "--steps", "40", "--objective", "sdr", "--refine", "2", "--realisations", "1",
+                          "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "paper's IK pose: ok" in run.stdout and out.with_suffix(".png").stat().st_size > 10_000
+    assert "refining 2 poses x 2 steps" in run.stdout
     q = A.load_pose_file(out)
-    assert json.loads(out.read_text())["objective"] == "sdr"
+    written = json.loads(out.read_text())
+    assert written["objective"] == "sdr+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 1e-3
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
     score = subprocess.run([sys.executable, "-m", "armear_jax.cli", "score-pose", str(out), *scene],
@@ -215,7 +217,7 @@ def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
 
     world, scene, model, _ = setting
     speech = np.concatenate([u.load() for u in D.embedded_speech("test")[:2]])
-    objective = O.rendered_objective(world.scene, scene, speech, seconds=1.0, order=1)
+    objective = O.rendered_objective(world.scene, scene, speech, seconds=1.0, order=1, tail=False)
     qs = jnp.asarray(np.stack([A.named_pose(n) for n in ("home", "retract")]), jnp.float32)
     batched = np.asarray(jax.jit(jax.vmap(lambda q: O.rendered_si_sdr(model, q, objective)))(qs))
     single = float(jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))(qs[0]))
@@ -225,6 +227,59 @@ def test_rendered_si_sdr_is_a_differentiable_batched_second_objective(setting):
     assert np.all(np.isfinite(np.asarray(grad))) and float(jnp.abs(grad).max()) > 0
     with pytest.raises(ValueError, match="samples"):
         O.rendered_objective(world.scene, scene, speech[:100], seconds=1.0)
+
+
+def test_rendered_objective_with_the_renderers_tail_seed_is_the_rendered_metric(setting):
+    """Same scene, key and order: the objective must give the SI-SDR of `room.render` + the pipeline's MVDR."""
+    import dataclasses
+
+    import armear_jax as aj
+    from armear_jax import datasets as D
+    from armear_jax import pipeline as P
+    from armear_jax import room as R
+
+    world, _, model, _ = setting
+    world_scene = dataclasses.replace(world.scene, order=2)
+    speech = D.embedded_speech("test")[0].load()[: aj.SAMPLE_RATE]
+    q = A.named_pose("stat_1")
+    rendered = R.render(world_scene, {"arm": R.ArmDevice(tuple(q))}, speech)["arm"]
+    spectrum = aj.stft(jnp.asarray(rendered.mixture))
+    masks = P.oracle_masker(P.Recording(rendered.mixture, np.zeros(7), rendered.speech, rendered.noise), spectrum)
+    out, _ = P.mvdr_enhance(spectrum, masks, aj.REFERENCE_MIC, speech.shape[-1])
+    want = float(aj.si_sdr(out, rendered.speech[aj.REFERENCE_MIC]))
+    pose = O.pose_scene(world_scene, directivity=True)
+    objective = O.rendered_objective(world_scene, pose, speech, seconds=1.0, order=2, seed=world_scene.seed)
+    got = float(jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))(jnp.asarray(q, jnp.float32)))
+    assert got == pytest.approx(want, abs=0.3)
+    score = jax.jit(lambda q, objective: O.rendered_si_sdr(model, q, objective))  # objectives as arguments
+    other = O.rendered_objective(world_scene, pose, speech, seconds=1.0, order=2, seed=world_scene.seed + 1)
+    second = float(score(jnp.asarray(q, jnp.float32), other))
+    assert abs(second - got) > 1e-3  # another realisation of the tail, another score
+    both = O.rendered_objective(world_scene, pose, speech, seconds=1.0, order=2, seed=world_scene.seed,
+                                realisations=2)  # the noise gain from the first realisation, as for `objective`
+    second_same_gain = float(score(jnp.asarray(q, jnp.float32), dataclasses.replace(other, noises=both.noises)))
+    assert float(score(jnp.asarray(q, jnp.float32), both)) == pytest.approx((got + second_same_gain) / 2, abs=1e-3)
+    with pytest.raises(ValueError, match="realisations"):
+        O.rendered_objective(world_scene, pose, speech, seconds=1.0, realisations=0)
+
+
+def test_rendered_objective_refines_a_pose_and_keeps_the_best_safe_iterate(setting):
+    from armear_jax import datasets as D
+
+    world, scene, model, environment = setting
+    face = np.asarray(world.face)
+    paper = A.listening_pose(model, face, _look(face), environment)
+    speech = D.embedded_speech("train")[0].load()
+    objective = O.rendered_objective(world.scene, scene, speech, seconds=0.75, order=1, tail=False)
+    config = O.OptimiseConfig(starts=2, steps=6, learning_rate=0.02, objective="rendered")
+    result = O.optimise_pose(model, objective, environment, np.stack([paper.q, A.named_pose("stat_1")]),
+                             config=config)
+    assert result.q is not None and A.check_pose(model, result.q, environment).ok
+    start = float(jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))(jnp.asarray(paper.q, jnp.float32)))
+    assert result.trace[0, 0] == pytest.approx(start, abs=1e-3)
+    assert result.score >= start - 1e-3  # the start itself is feasible, so it is never lost
+    with pytest.raises(TypeError, match="RenderedObjective"):
+        O.optimise_pose(model, scene, environment, paper.q[None], config=config)
 
 
 def test_body_shadowing_is_optional_and_differentiable(setting):

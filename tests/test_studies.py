@@ -36,6 +36,9 @@ def test_study_grids_cover_the_issue():
     assert {g.distance for g in full} == {1.0, 1.5, 2.0, 2.5} and len({g.face_height for g in full}) == 3
     assert len(full) == 4 * 4 * 3 * 4 and len(quick) == 8
     assert len({g.name for g in full}) == len(full)  # keys are unique
+    wide = study.geometries("wide")
+    assert len(wide) == 48 and {(g.distance, g.face_height) for g in wide} == {(g.distance, g.face_height)
+                                                                                  for g in full}
     assert all(abs((g.noise_doa - g.talker_doa + 180) % 360 - 180) >= 60 for g in full)
 
 
@@ -49,6 +52,10 @@ def test_summary_recomputes_the_means_from_the_rows(tmp_path):
                                  si_sdr_db=si + (1.0 if geometry == "g2" else 0.0), wer=0.1 if device == "optim"
                                  else 0.3, words=8, seconds=seconds, proxy_db=si + 20,
                                  proxy_sdr_db=si - 3 if device == "optim_sdr" else si - 5, text="x"))
+                if masks == "oracle":  # two more tail realisations: b moves the paper pose above optim, c is a
+                    a = rows[-1]["si_sdr_db"]
+                    rows[-1].update(si_sdr_tail_b_db=a + {"optim": -1.0, "paper": 2.0}.get(device, 0.0),
+                                    si_sdr_tail_c_db=a)
     path = tmp_path / "results.csv"
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=study.FIELDS)
@@ -62,6 +69,10 @@ def test_summary_recomputes_the_means_from_the_rows(tmp_path):
     # the SDR proxy prefers the SDR pose (4 > 3 dB), the rendered SI-SDR the paper pose (7 < 8 dB)
     assert "SDR proxy: Optim. (SDR gradient) vs the paper's pose: the proxy and the rendered oracle-mask SI-SDR " \
            "agree on which is better in 0 %" in text
+    assert "(Spearman, mean over geometries): a-b 0.50, a-c 1.00, b-c 0.50" in text
+    assert "Optim. (SINR gradient) − paper's pose: +1.00 dB on the mean of the three realisations; better in 67 % " \
+           "of the 6 (geometry, realisation) pairs; per realisation +2.00, -1.00, +2.00 dB" in text
+    assert "| 1.5 m, oracle | 10.75 | 7.75 | 8.75 |" in text  # by distance, one SNR
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
 
 

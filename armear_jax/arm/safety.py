@@ -48,6 +48,11 @@ class Environment:
     workspace_radius: float = 1.0
 
 
+# A pytree as well as hashable: jitted optimisers take it as data (one compilation for every talker position).
+jax.tree_util.register_dataclass(Environment, data_fields=[f.name for f in dataclasses.fields(Environment)],
+                                 meta_fields=[])
+
+
 @dataclasses.dataclass(frozen=True)
 class Margins:
     """Minimum clearances for a pose to pass `check_pose`."""

@@ -1,6 +1,8 @@
 """`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR (or, with
 ``--objective sdr``, the distortion-aware SDR at mic 16) for a talker and noise sources, by multi-start
-gradient ascent through MJX kinematics and the room model; safe or nothing.
+gradient ascent through MJX kinematics and the room model; safe or nothing. ``--refine N`` then takes
+the paper's pose and the proxy's pose N steps further on the rendered objective (`rendered_si_sdr`: 1 s of
+a shipped training sentence, the mean over ``--realisations`` late-reverberation draws) and keeps the best.
 
 Writes a pose file (``{"q_deg", "q_rad", "score_db", ...}``) that `armear deploy` accepts, and a
 picture of the optimisation traces next to it.
@@ -28,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--objective", choices=("sinr", "sdr"), default="sinr",
                         help="sinr: narrow-band output SINR (fast); sdr: distortion-aware SDR at mic 16 "
                              "(models the late reverberant speech)")
+    parser.add_argument("--refine", type=int, default=0, metavar="N",
+                        help="then N Adam steps on the rendered SI-SDR from the paper's and the proxy's pose "
+                             "(about 2 s a step on a 2-core CPU; default 0: off)")
+    parser.add_argument("--realisations", type=int, default=2, metavar="R",
+                        help="late-reverberation realisations the rendered SI-SDR averages (default 2)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("armear_out/pose.json"), help="pose file to write")
 
@@ -38,8 +45,9 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax import arm as A
     from armear_jax import pose_optimisation as O
 
-    if args.starts < 1 or args.steps < 1:
-        print(f"{PROG}: --starts and --steps must be at least 1; got {args.starts} and {args.steps}.")
+    if args.starts < 1 or args.steps < 1 or args.refine < 0 or args.realisations < 1:
+        print(f"{PROG}: --starts, --steps and --realisations must be at least 1 and --refine at least 0; got "
+              f"{args.starts}, {args.steps}, {args.realisations} and {args.refine}.")
         return 2
     try:
         world, scene, model, environment = scene_from_arguments(args)
@@ -63,14 +71,48 @@ def run(args: argparse.Namespace) -> int:
     if result.q is None:
         print(f"{PROG}: no start ended in a safe pose; nothing written. Try more --starts or check the scene.")
         return 1
+    objective = args.objective
+    refined = _refine(args, world, model, environment, plan, result) if args.refine else None
+    if refined is not None:
+        result, paper_score = refined
+        objective = f"{args.objective}+rendered"
     A.save_pose_file(args.out, result.q, score_db=result.score, paper_pose_score_db=paper_score,
-                     chosen_by="armear optimise-pose", objective=args.objective, talker_face_m=list(world.face),
+                     chosen_by="armear optimise-pose", objective=objective, talker_face_m=list(world.face),
                      noises=[{"position_m": list(n.position), "kind": n.kind} for n in world.scene.noises],
                      snr_db=args.snr, room_m=list(args.room), rt60_s=args.rt60, safety=result.report.minimum)
     gain = "" if paper_score is None else f" ({result.score - paper_score:+.2f} dB on the paper's pose)"
     print(f"optimised pose (deg) {np.rad2deg(result.q).round(2).tolist()}: predicted {result.score:.2f} dB{gain}")
     print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
     return 0
+
+
+def _refine(args, world, model, environment, plan, proxy):
+    """`args.refine` Adam steps on `rendered_si_sdr` from the paper's pose and the proxy's: the refined result
+    and the paper pose's rendered SI-SDR (dB), or None when no refined pose passes the safety checks."""
+    import jax
+    import jax.numpy as jnp
+
+    from armear_jax import datasets as D
+    from armear_jax import pose_optimisation as O
+
+    speech = np.concatenate([u.load() for u in D.embedded_speech("train")[:2]])
+    rendered = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True), speech, seconds=1.0,
+                                    order=world.scene.order, seed=args.seed + 10_000, realisations=args.realisations)
+    starts = np.stack([proxy.q] if plan.q is None else [plan.q, proxy.q])
+    print(f"refining {len(starts)} poses x {args.refine} steps on the rendered SI-SDR "
+          f"({args.realisations} realisations) ...", flush=True)
+    start = time.perf_counter()
+    config = O.OptimiseConfig(starts=len(starts), steps=args.refine, learning_rate=0.02, objective="rendered",
+                              face_in_view_deg=args.face_in_view)
+    result = O.optimise_pose(model, rendered, environment, starts, config=config)
+    paper = None if plan.q is None else float(jax.jit(lambda q: O.rendered_si_sdr(model, q, rendered))(
+        jnp.asarray(plan.q, jnp.float32)))
+    print(f"done in {time.perf_counter() - start:.1f} s; rendered SI-SDR {result.score:.2f} dB"
+          + ("" if paper is None else f", the paper's pose {paper:.2f} dB"))
+    if result.q is None:
+        print("no refined pose passed the safety checks; keeping the proxy's pose")
+        return None
+    return result, paper
 
 
 def _plot(path: Path, result, paper_score) -> None:

@@ -2,32 +2,44 @@
 the static poses, the square array and the shotgun mic, on the real metrics of rendered mixtures?
 
 For each geometry (talker DoA, distance, face height; noise DoA and type) the study
-1. finds the paper's heuristic listening pose (`arm.listening_pose`) and two gradient-optimised poses
-   (`pose_optimisation.optimise_pose`, 16 starts x 200 steps, from the paper's pose and random ones): one
-   on the narrow-band SINR proxy, one on the distortion-aware SDR proxy (optimised for the 0 dB scene);
+1. finds the paper's heuristic listening pose (`arm.listening_pose`) and three gradient-optimised poses
+   (`pose_optimisation.optimise_pose`): 16 starts x 200 steps from the paper's pose and random ones on the
+   narrow-band SINR proxy and on the distortion-aware SDR proxy (optimised for the 0 dB scene), and a
+   refinement of those three poses on the rendered objective (`rendered_si_sdr`: 1 s of a training
+   sentence, the renderer's image order, the mean over two diffuse-tail realisations of its own, 0 dB);
 2. renders the room once for every device (order 6 + the diffuse tail, RT60 0.4 s; the paper's mixing
    rule: the noise gain from sub-array A, the same for every device) with two test sentences;
 3. at each SNR: oracle- and DNN-mask MVDR (reference mic 16) for the 16-mic devices, the raw shotgun
    signal, SI-SDR against the speech image at the reference, Whisper base WER (DNN masks, as deployed);
    the reference-mic choice on the optimised pose: fixed 16, the estimated-output-SNR pick, and the oracle
-   best of all 16 by SI-SDR; and both proxy scores of every device at that SNR.
+   best of all 16 by SI-SDR; both proxy scores of every device at that SNR; and, for the 16-mic devices at
+   0 dB, the oracle-mask SI-SDR under two more realisations of the late reverberation (`rendered_si_sdr`), which
+   shows how much of a device's rank is the luck of one realisation.
 Rows go to a resumable CSV (`studies/_store.py`); `summarise` turns it into tables and plots.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from pathlib import Path
 
 import numpy as np
 
 FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
-          "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "proxy_sdr_db", "text"]
-DEVICES = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun")
+          "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "proxy_sdr_db", "si_sdr_tail_b_db",
+          "si_sdr_tail_c_db", "q_deg", "text"]
+DEVICES = ("optim", "optim_sdr", "optim_rendered", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun")
+TAIL_SEEDS = (1000, 2000)  # two more late-reverberation realisations per geometry, offsets to its own seed
+TAIL_SNR = 0.0  # ... measured at this SNR (the scene the poses were optimised for)
+REFINE = dict(starts=3, steps=12, learning_rate=0.02)  # the rendered-objective refinement ...
+RENDERED = dict(seconds=1.0, realisations=2)  # ... on 1 s of a training sentence, mean of two tail realisations
 GRIDS = {
     "quick": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.5, 2.0), heights=(0.85,),
                   noise_offsets=(90.0, 200.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=True),
+    "wide": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.0, 1.5, 2.0, 2.5), heights=(0.65, 0.85, 1.05),
+                 noise_offsets=(60.0, 130.0, 200.0, 270.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=True),
     "full": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.0, 1.5, 2.0, 2.5), heights=(0.65, 0.85, 1.05),
                  noise_offsets=(60.0, 130.0, 200.0, 270.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=False),
 }
@@ -49,7 +61,8 @@ class Geometry:
 
 
 def geometries(grid: str) -> list[Geometry]:
-    """The study's geometries; "quick" pairs each talker DoA with one noise offset (alternating)."""
+    """The study's geometries; "quick" and "wide" pair each talker DoA with one noise offset (alternating);
+    "wide" and "full" span the issue's distances (1-2.5 m) and three face heights."""
     g = GRIDS[grid]
     out = []
     for i, doa in enumerate(g["doas"]):
@@ -87,8 +100,10 @@ class Study:
         return np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
 
     def poses(self, geometry: Geometry, world):
-        """The paper's IK pose and the SINR- and SDR-optimised poses (all checked), and the proxy scene."""
+        """The paper's IK pose, the SINR- and SDR-optimised poses and their rendered refinement (all checked),
+        and the proxy scene."""
         from armear_jax import arm as A
+        from armear_jax import datasets as D
         from armear_jax import pose_optimisation as O
 
         environment = dataclasses.replace(world.environment, talker=world.face)
@@ -104,7 +119,35 @@ class Study:
                      for objective in O.OBJECTIVES}
         if any(o.q is None for o in optimised.values()):
             raise RuntimeError("no optimised pose passed the safety checks")
-        return paper.q, optimised["sinr"].q, optimised["sdr"].q, scene
+        train = D.embedded_speech("train")
+        speech = np.concatenate([train[(geometry.index + k) % len(train)].load() for k in range(2)])
+        objective = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True), speech,
+                                         seconds=RENDERED["seconds"], order=world.scene.order,
+                                         seed=world.scene.seed + 10_000, realisations=RENDERED["realisations"])
+        starts = np.stack([paper.q, optimised["sinr"].q, optimised["sdr"].q])
+        refined = O.optimise_pose(self.model, objective, environment, starts,
+                                  config=O.OptimiseConfig(objective="rendered", **REFINE))
+        if refined.q is None:
+            raise RuntimeError("no refined pose passed the safety checks")
+        return {"paper": paper.q, "optim": optimised["sinr"].q, "optim_sdr": optimised["sdr"].q,
+                "optim_rendered": refined.q}, scene
+
+    def tail_realisations(self, world, mics: dict, speech: np.ndarray, snr: float) -> dict:
+        """``{device: (SI-SDR under tail b, under tail c)}``: oracle-mask MVDR at mic 16 (`rendered_si_sdr`, the
+        renderer's order and tail) for the 16-mic devices' `mics` ``{name: [16, 3]}`` at `snr`."""
+        import jax.numpy as jnp
+
+        from armear_jax import pose_optimisation as O
+
+        scene = dataclasses.replace(world.scene, snr_db=snr)
+        pose = O.pose_scene(scene, directivity=True)
+        stacked = jnp.stack(list(mics.values()))
+        values = []
+        for offset in TAIL_SEEDS:
+            objective = O.rendered_objective(scene, pose, speech, seconds=len(speech) / 16_000, order=scene.order,
+                                             seed=scene.seed + offset)
+            values.append(np.asarray(_rendered_batch()(stacked, objective)))
+        return {name: (float(values[0][k]), float(values[1][k])) for k, name in enumerate(mics)}
 
     def run_geometry(self, geometry: Geometry, store, snrs) -> None:
         import jax.numpy as jnp
@@ -119,20 +162,19 @@ class Study:
 
         world = S.make_world(geometry.talker_doa, geometry.noise_doa, geometry.noise, 0.0, seed=geometry.index,
                              talker_distance=geometry.distance, face_height=geometry.face_height)
-        q_paper, q_optim, q_sdr, scene = self.poses(geometry, world)
-        ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(q_paper, jnp.float32)).end_effector_position)
+        chosen, scene = self.poses(geometry, world)
+        arm_poses = {**chosen, **{f"stat_{k}": A.named_pose(f"stat_{k}") for k in (1, 2, 3)}}
+        ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(chosen["paper"], jnp.float32))
+                        .end_effector_position)
         square = R.square_array()
-        devices = {"optim": R.ArmDevice(tuple(q_optim)), "optim_sdr": R.ArmDevice(tuple(q_sdr)),
-                   "paper": R.ArmDevice(tuple(q_paper)),
-                   "stat_1": R.ArmDevice(tuple(A.named_pose("stat_1"))),
-                   "stat_2": R.ArmDevice(tuple(A.named_pose("stat_2"))),
-                   "stat_3": R.ArmDevice(tuple(A.named_pose("stat_3"))),
+        devices = {**{name: R.ArmDevice(tuple(q)) for name, q in arm_poses.items()},
                    "square": square, "shotgun": R.ShotgunMic(tuple(ee), world.face)}
         speech, text = self.speech(geometry)
         rendered = R.render(world.scene, devices, speech, reference="optim")
-        arm_poses = {"optim": q_optim, "optim_sdr": q_sdr, "paper": q_paper,
-                     **{f"stat_{k}": A.named_pose(f"stat_{k}") for k in (1, 2, 3)}}
         square_mics = jnp.asarray(square.positions, jnp.float32)
+        mics = {**{name: A.forward_kinematics(self.model, jnp.asarray(q, jnp.float32)).mic_positions
+                   for name, q in arm_poses.items()}, "square": square_mics}
+        q_deg = {name: " ".join(f"{v:.3f}" for v in np.rad2deg(q)) for name, q in arm_poses.items()}
 
         def proxies(objective: str, at) -> dict:  # every 16-mic device's proxy for the scene `at`
             scores = O.score_poses(self.model, np.stack(list(arm_poses.values())), at, objective)
@@ -149,6 +191,7 @@ class Study:
                 continue
             scale = np.float32(10 ** (-snr / 20))
             proxy_sdr = proxies("sdr", O.pose_scene(dataclasses.replace(world.scene, snr_db=snr)))
+            tails = self.tail_realisations(world, mics, speech, snr) if snr == TAIL_SNR else {}
             rows, heard = [], []  # heard: (row, clip) pairs to transcribe
             for name, r in rendered.items():
                 noise = r.noise * scale
@@ -167,7 +210,9 @@ class Study:
                     out, _ = P.mvdr_enhance(spectrum, m, ref, mixture.shape[-1])
                     row = dict(base, snr_db=snr, device=name, masks=masks, reference=ref + 1,
                                si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr,
-                               proxy_sdr_db=float(proxy_sdr[name]))
+                               proxy_sdr_db=float(proxy_sdr[name]), q_deg=q_deg.get(name, ""))
+                    if masks == "oracle" and tails:
+                        row["si_sdr_tail_b_db"], row["si_sdr_tail_c_db"] = tails[name]
                     rows.append(row)
                     if masks == "dnn":
                         heard.append(([row], out))
@@ -187,8 +232,8 @@ class Study:
                     owner["text"] = said
                     owner["wer"] = "" if self.transcriber is None else float(word_error_rate(text, said)[1])
             for row in rows:
-                row.setdefault("text", "")
-                row.setdefault("wer", "")
+                for field in FIELDS:
+                    row.setdefault(field, "")
                 store.add(row)
 
     def _references(self, base, snr, spectrum, masks, speech) -> list[tuple[dict, np.ndarray]]:
@@ -210,6 +255,16 @@ class Study:
         if self.transcriber is None:
             return [""] * len(clips)
         return self.transcriber.transcribe_many([np.asarray(c, np.float32) for c in clips])
+
+
+@functools.cache
+def _rendered_batch():
+    """`rendered_si_sdr_of_positions` over a batch of mic sets ``[D, C, 3] -> [D]``, jitted once."""
+    import jax
+
+    from armear_jax import pose_optimisation as O
+
+    return jax.jit(jax.vmap(O.rendered_si_sdr_of_positions, in_axes=(0, None)))
 
 
 def run(grid: str, out: Path, asr: bool = True, limit: int | None = None) -> Path:

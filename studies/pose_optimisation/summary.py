@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-ORDER = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun", "input_mic16_stat_1")
-LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)", "paper": "Optim. (paper's IK)",
+ORDER = ("optim", "optim_sdr", "optim_rendered", "paper", "stat_1", "stat_2", "stat_3", "square", "shotgun",
+         "input_mic16_stat_1")
+LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)",
+         "optim_rendered": "Optim. (rendered refinement)", "paper": "Optim. (paper's IK)",
          "stat_1": "Stat. 1", "stat_2": "Stat. 2", "stat_3": "Stat. 3", "square": "Stat. 4 (square)",
          "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
 
@@ -63,13 +65,14 @@ def spearman(a, b) -> float:
     return float(np.corrcoef(np.argsort(np.argsort(a)), np.argsort(np.argsort(b)))[0, 1])
 
 
+SIXTEEN_MIC = ("optim", "optim_sdr", "optim_rendered", "paper", "stat_1", "stat_2", "stat_3", "square")
 PROXIES = {"proxy_db": ("SINR proxy", "optim"), "proxy_sdr_db": ("distortion-aware SDR proxy", "optim_sdr")}
 
 
 def _proxy_agreement(rows, column: str) -> tuple[str, list, list]:
     """Does the proxy in `column` rank the arm poses as the rendered (oracle-mask) SI-SDR does?"""
     name, optimised = PROXIES[column]
-    arm = ("optim", "optim_sdr", "paper", "stat_1", "stat_2", "stat_3", "square")
+    arm = SIXTEEN_MIC
     by_case = defaultdict(dict)
     for r in rows:
         if r["masks"] == "oracle" and r["device"] in arm and r.get(column, "") != "":
@@ -95,6 +98,62 @@ def _proxy_agreement(rows, column: str) -> tuple[str, list, list]:
     return text, xs, ys
 
 
+def _by_distance(rows) -> str:
+    """Duration-weighted SI-SDR per talker distance and mask kind for the optimised poses and the paper's."""
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    devices = [d for d in ORDER if d.startswith("optim") or d == "paper"]
+    devices = [d for d in devices if any(r["device"] == d for r in rows)]
+    lines = ["| talker distance, masks | " + " | ".join(LABEL[d] for d in devices) + " |",
+             "|---|" + "---|" * len(devices)]
+    for distance in sorted({float(r["distance"]) for r in rows}):
+        for masks in ("oracle", "dnn"):
+            cells = []
+            for d in devices:
+                values = [_mean([r for r in rows if r["device"] == d and r["masks"] == masks
+                                 and float(r["distance"]) == distance and float(r["snr_db"]) == s], "si_sdr_db",
+                                "seconds") for s in snrs]
+                cells.append(" / ".join(f"{v:.2f}" for v in values))
+            lines.append(f"| {distance:g} m, {masks} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\n(" + " / ".join(f"{s:g}" for s in snrs) + " dB input SNR)"
+
+
+TAILS = ("si_sdr_db", "si_sdr_tail_b_db", "si_sdr_tail_c_db")
+
+
+def _realisations(rows) -> str:
+    """Oracle-mask SI-SDR of the 16-mic devices under the study's and two more late-reverberation realisations:
+    per-device means, the rank agreement between realisations (the ceiling for any predictor that cannot know the
+    realisation) and each optimised pose against the paper's in every (geometry, realisation)."""
+    snr = next((r["snr_db"] for r in rows if r.get("si_sdr_tail_b_db", "") != ""), None)
+    if snr is None:
+        return "No rows with further realisations."
+    by_geometry = defaultdict(dict)
+    for r in rows:
+        if r["masks"] == "oracle" and r["device"] in SIXTEEN_MIC and r["snr_db"] == snr:
+            by_geometry[r["geometry"]][r["device"]] = np.array([float(r[t]) for t in TAILS])
+    devices = [d for d in SIXTEEN_MIC if all(d in g for g in by_geometry.values())]
+    values = np.stack([np.stack([g[d] for d in devices]) for g in by_geometry.values()])  # [G, D, 3]
+    lines = [f"Oracle masks, {float(snr):g} dB, {len(by_geometry)} geometries; realisation a is the study's render "
+             "(the tables above), b and c are `rendered_si_sdr` with other tail seeds.", "",
+             "| device | a | b | c | mean of a, b, c |", "|---|---|---|---|---|"]
+    for k, d in enumerate(devices):
+        lines.append(f"| {LABEL[d]} | " + " | ".join(f"{v:.2f}" for v in values[:, k].mean(axis=0))
+                     + f" | {values[:, k].mean():.2f} |")
+    pairs = ((0, 1), (0, 2), (1, 2))
+    rho = [np.mean([spearman(g[:, i], g[:, j]) for g in values]) for i, j in pairs]
+    lines += ["", f"- Rank agreement between realisations over the {len(devices)} 16-mic devices (Spearman, mean over "
+              f"geometries): a-b {rho[0]:.2f}, a-c {rho[1]:.2f}, b-c {rho[2]:.2f}. No pose predictor that cannot "
+              "know the realisation can be expected to rank better than this."]
+    paper = devices.index("paper")
+    for d in devices:
+        if d.startswith("optim"):
+            diff = values[:, devices.index(d)] - values[:, paper]  # [G, 3]
+            lines.append(f"- {LABEL[d]} − paper's pose: {diff.mean():+.2f} dB on the mean of the three realisations; "
+                         f"better in {np.mean(diff > 0) * 100:.0f} % of the {diff.size} (geometry, realisation) "
+                         f"pairs; per realisation " + ", ".join(f"{v:+.2f}" for v in diff.mean(axis=0)) + " dB.")
+    return "\n".join(lines)
+
+
 def summarise(path, out: Path) -> str:
     rows = load(path)
     out.mkdir(parents=True, exist_ok=True)
@@ -115,9 +174,17 @@ def summarise(path, out: Path) -> str:
 
 {_references(rows)}
 
+## SI-SDR (dB) by talker distance: the optimised poses and the paper's
+
+{_by_distance(rows)}
+
 ## Proxies against the rendered metric
 
 {chr(10).join("- " + a[0] for a in agreements.values())}
+
+## How much of a rank is one realisation of the late reverberation?
+
+{_realisations(rows)}
 """
     (out / "summary.md").write_text(text)
     _plots(rows, out, agreements)
