@@ -128,12 +128,17 @@ def bench_rendered(realisations: int = 2, steps: int = 12) -> None:
     start = time.perf_counter()
     result = O.optimise_pose(model, objective, environment, starts, config=config)
     refine = time.perf_counter() - start
+    held_out = O.rendered_objective(world.scene, objective.scene, speech, seconds=1.0, realisations=realisations,
+                                    seed=20_000)  # other draws of the tail: does the refinement's gain carry over?
+    on_held_out = jax.jit(jax.vmap(lambda q: O.rendered_si_sdr(model, q, held_out)))
+    before, after = np.asarray(on_held_out(jnp.asarray(np.stack([starts[result.start], result.q]), jnp.float32)))
     print(f"\nobjective: rendered SI-SDR (1 s of speech, order 6 + the diffuse tail, {realisations} realisations)")
     print("| method | time |\n|---|---|")
     print(f"| ours: one gradient, jax.grad | {ours:.2f} s |")
     print(f"| peer: one gradient by central finite differences (14 evaluations) | {peer:.2f} s |")
     print(f"| ours: refinement, 3 starts x {steps} Adam steps (the study's) | {refine:.1f} s (compile "
-          f"{first - refine:.1f} s); {float(value(q)):.2f} dB at the paper's pose -> {result.score:.2f} dB |")
+          f"{first - refine:.1f} s); its objective {result.trace[0, result.start]:.2f} dB at the best start -> "
+          f"{result.score:.2f} dB; on {realisations} held-out draws {before:.2f} -> {after:.2f} dB |")
     print(f"\nratio (finite differences / jax.grad): {peer / ours:.1f}x")
 
 

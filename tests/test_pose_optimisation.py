@@ -114,6 +114,18 @@ def test_optimised_pose_is_safe_and_at_least_as_good_as_the_paper_pose(setting):
         O.optimise_pose(model, scene, environment, np.zeros((2, 6)))
 
 
+def test_a_new_talker_position_does_not_recompile_the_optimiser():
+    model = A.build_arm()
+    sizes = []
+    for doa in (60.0, 120.0):
+        world = S.make_world(talker_doa=doa, noise_doa=250.0, noise_kind="drill", snr_db=0.0)
+        environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                    room_max=world.environment.room_max)
+        O.optimise_pose(model, O.pose_scene(world.scene), environment, config=O.OptimiseConfig(starts=2, steps=2))
+        sizes.append(O._run_adam._cache_size())
+    assert sizes[1] == sizes[0]  # the talker and the room are data, not compile-time constants
+
+
 @pytest.mark.parametrize("case", ["talker very close", "noise behind the arm", "unreachable talker"])
 def test_the_optimiser_never_returns_an_unsafe_pose(case):
     face = {"talker very close": (0.45, 0.1, 0.5), "noise behind the arm": (1.3, 0.4, 0.85),
