@@ -20,6 +20,20 @@ import numpy as np
 from benchmarks.bench_core import machine
 
 
+def _setting():
+    """The benchmark's world, arm model, safety environment and the paper's IK pose ``[7]``."""
+    from armear_jax import arm as A
+    from armear_jax import simulation as S
+
+    world = S.make_world(60.0, 250.0, "drill", 0.0)
+    model = A.build_arm()
+    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
+                                room_max=world.environment.room_max)
+    look = A.named_pose("face_detection").copy()
+    look[0] = -np.deg2rad(60.0)
+    return world, model, environment, A.listening_pose(model, np.asarray(world.face), look, environment).q
+
+
 def bench(objective: str) -> None:
     import jax
     import jax.numpy as jnp
@@ -27,16 +41,9 @@ def bench(objective: str) -> None:
 
     from armear_jax import arm as A
     from armear_jax import pose_optimisation as O
-    from armear_jax import simulation as S
 
-    world = S.make_world(60.0, 250.0, "drill", 0.0)
+    world, model, environment, paper = _setting()
     scene = O.pose_scene(world.scene)
-    model = A.build_arm()
-    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
-                                room_max=world.environment.room_max)
-    look = A.named_pose("face_detection").copy()
-    look[0] = -np.deg2rad(60.0)
-    paper = A.listening_pose(model, np.asarray(world.face), look, environment).q
     config = O.OptimiseConfig(starts=16, steps=200, objective=objective)
     start = time.perf_counter()
     O.optimise_pose(model, scene, environment, paper[None], config=config)
@@ -92,15 +99,8 @@ def bench_rendered(realisations: int = 2, steps: int = 12) -> None:
     from armear_jax import arm as A
     from armear_jax import datasets as D
     from armear_jax import pose_optimisation as O
-    from armear_jax import simulation as S
 
-    world = S.make_world(60.0, 250.0, "drill", 0.0)
-    model = A.build_arm()
-    environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
-                                room_max=world.environment.room_max)
-    look = A.named_pose("face_detection").copy()
-    look[0] = -np.deg2rad(60.0)
-    paper = A.listening_pose(model, np.asarray(world.face), look, environment).q
+    world, model, environment, paper = _setting()
     speech = np.concatenate([u.load() for u in D.embedded_speech("train")[:2]])
     objective = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True), speech, seconds=1.0,
                                      realisations=realisations, seed=10_000)

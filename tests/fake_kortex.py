@@ -152,8 +152,12 @@ class FakeRobot:
             self._notify(ACTION_EVENTS["ACTION_END"])
         elif self.behaviour == "abort":
             self._notify(ACTION_EVENTS["ACTION_ABORT"])
-        elif self.behaviour == "interrupt":
-            _thread.interrupt_main()
+        elif self.behaviour == "interrupt":  # Ctrl-C, pressed again every 0.5 s until Base.Stop() arrives: a
+            for _ in range(20):  # simulated SIGINT only flags the main thread, and a busy machine can miss one
+                if ("base", "Stop") in self.calls:
+                    break
+                _thread.interrupt_main()
+                time.sleep(0.5)
         # "silent": never answers
 
     def execute(self, action):

@@ -227,11 +227,17 @@ def test_exception_mid_move_sends_stop(monkeypatch, credentials_env, model):
 
 
 def test_ctrl_c_during_the_wait_sends_stop(monkeypatch, credentials_env, model):
+    import signal
+
     robot = _robot(monkeypatch, behaviour="interrupt")
-    with pytest.raises(MotionInterrupted, match=r"Ctrl-C; Base.Stop\(\) was sent"):
-        with KortexArm(model=model) as arm:
-            arm.move(*_short_move(arm))
-    robot.join()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C as in a plain Python process
+    try:
+        with pytest.raises(MotionInterrupted, match=r"Ctrl-C; Base.Stop\(\) was sent"):
+            with KortexArm(model=model) as arm:
+                arm.move(*_short_move(arm))
+        robot.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert issubclass(MotionInterrupted, KeyboardInterrupt)
     assert "Stop" in robot.names() and robot.names()[-2:] == ["CloseSession", "disconnect"]
 

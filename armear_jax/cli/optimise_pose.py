@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(models the late reverberant speech)")
     parser.add_argument("--refine", type=int, default=0, metavar="N",
                         help="then N Adam steps on the rendered SI-SDR from the paper's and the proxy's pose "
-                             "(about 2 s a step on a 2-core CPU; default 0: off)")
+                             "(about 1.5 s a step on a 2-core CPU; default 0: off)")
     parser.add_argument("--realisations", type=int, default=2, metavar="R",
                         help="late-reverberation realisations the rendered SI-SDR averages (default 2)")
     parser.add_argument("--seed", type=int, default=0)
