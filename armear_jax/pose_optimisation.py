@@ -521,24 +521,25 @@ def _run_adam(arm, scene, environment, margins, slack, face_cos, learning_rate, 
         penalty = _penalty(arm, q, environment, margins, slack, face_cos)
         return -score + penalty_weight * penalty, (score, penalty)
 
+    def keep(kept, z, score, ok):  # the best zero-penalty iterate so far; until one is seen, the latest
+        kept_z, kept_score, feasible = kept
+        take = ~feasible | (ok & (score > kept_score))
+        return jnp.where(take, z, kept_z), jnp.where(take, score, kept_score), feasible | ok
+
     def one_start(z):
         def step(carry, _):
-            z, state, kept, kept_score, feasible = carry
+            z, state, kept = carry
             (_, (score, penalty)), grad = jax.value_and_grad(loss, has_aux=True)(z)
-            better = (penalty == 0.0) & ((score > kept_score) | ~feasible)
-            kept = jnp.where(better | ~(feasible | (penalty == 0.0)), z, kept)
-            kept_score = jnp.where(better | ~(feasible | (penalty == 0.0)), score, kept_score)
-            feasible = feasible | (penalty == 0.0)
+            kept = keep(kept, z, score, penalty == 0.0)
             grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
             updates, state = optimiser.update(grad, state, z)
-            return (optax.apply_updates(z, updates), state, kept, kept_score, feasible), score
+            return (optax.apply_updates(z, updates), state, kept), score
 
-        carry = (z, optimiser.init(z), z, jnp.asarray(-jnp.inf, z.dtype), jnp.asarray(False))
-        (z, _, kept, kept_score, feasible), scores = jax.lax.scan(step, carry, None, length=steps)
-        last = _objective_score(arm, _to_q(z, limited, mid, half), scene, objective)
-        last_ok = _penalty(arm, _to_q(z, limited, mid, half), environment, margins, slack, face_cos) == 0.0
-        use_last = ~feasible | (last_ok & (last > kept_score))
-        return jnp.where(use_last, z, kept), jnp.where(use_last, last, kept_score), scores
+        kept = (z, jnp.asarray(-jnp.inf, z.dtype), jnp.asarray(False))
+        (z, _, kept), scores = jax.lax.scan(step, (z, optimiser.init(z), kept), None, length=steps)
+        _, (score, penalty) = loss(z)  # the last update's result, never evaluated in the loop
+        kept_z, kept_score, _ = keep(kept, z, score, penalty == 0.0)
+        return kept_z, kept_score, scores
 
     zs, final, traces = jax.vmap(one_start)(z0)
     return zs, final, traces.T
