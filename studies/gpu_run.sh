@@ -7,6 +7,8 @@
 set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
 export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable  # no EGL there; nothing here renders
+# float32 products in full precision, not TF32: the MVDR's noise SCMs span many decades (as on the CPU)
+export JAX_DEFAULT_MATMUL_PRECISION=highest
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 [ -n "${SKIP_MASKER_CHECK:-}" ] || python - <<'PY'  # the cuDNN and scan maskers at 4 and 256 sequences x 375 frames
 import dataclasses, jax, numpy as np

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.signal
 
 from armear_jax import room as R
 from armear_jax.room.shoebox import complete_radius, image_reflection_gains
@@ -223,3 +224,23 @@ def test_band_partition_sums_to_one():
     weights = np.asarray(R.band_partition(freqs, R.OCTAVE_BANDS))
     np.testing.assert_allclose(weights.sum(0), 1.0, atol=1e-12)
     assert np.all(weights >= 0) and weights[3, np.argmin(np.abs(np.asarray(freqs) - 1000))] > 0.99
+
+
+def test_high_pass_is_scipys_butterworth_and_removes_the_image_methods_dc():
+    freqs = np.fft.rfftfreq(4096, 1.0 / FS)
+    b, a = scipy.signal.butter(2, R.HIGHPASS_HZ, "highpass", fs=FS)
+    _, expected = scipy.signal.freqz(b, a, worN=freqs, fs=FS)
+    np.testing.assert_allclose(np.asarray(R.highpass_response(jnp.asarray(freqs))), expected, atol=1e-9)
+    with pytest.raises(ValueError, match="cutoff"):
+        R.highpass_response(jnp.asarray(freqs), 9000.0)
+    args = (_room(), jnp.asarray(SOURCE), jnp.asarray(MICS), 6000, 4)
+    raw = np.asarray(R.room_impulse_response(*args, highpass_hz=0.0))
+    filtered = np.asarray(R.room_impulse_response(*args))
+    # the same as filtering the unfiltered response with scipy (causal, cut to the same length)
+    np.testing.assert_allclose(filtered, scipy.signal.lfilter(b, a, raw, axis=-1), atol=1e-6 * np.abs(raw).max())
+    # the summed images' DC gain is gone, as in pyroomacoustics' own (high-passed) responses
+    p = _pra_room(ALPHA, 4)
+    p.compute_rir()
+    theirs = np.array([p.rir[m][0].sum() for m in range(len(MICS))])
+    assert np.all(np.abs(raw.sum(-1)) > 50 * np.abs(filtered.sum(-1)))
+    assert np.all(np.abs(theirs) < 0.1 * np.abs(raw.sum(-1)))  # theirs: 6-8 % left by sosfiltfilt's edge padding

@@ -208,3 +208,26 @@ def test_paper_grids():
     scene = R.case_scene(R.TestCase(90.0, 270.0, "engine", -5.0, 2))
     np.testing.assert_allclose(scene.talker.position, (0.0, 1.5, 0.85), atol=1e-12)
     assert scene.noises[0].kind == "engine" and scene.snr_db == -5.0
+
+
+def test_low_frequency_noise_leaves_a_float32_mvdr_that_roundoff_cannot_move():
+    """The study geometry where the unfiltered image method (no RIR high-pass) put 58 % of mic 16's energy in the
+    0-31 Hz bin at -5 dB (a vacuum pump 2 m away): there a -120 dB white perturbation of the input moved the
+    oracle-mask MVDR's SI-SDR by up to 7 dB. High-passed, the bin holds a quarter as much and the SI-SDR stays."""
+    import armear_jax as aj
+    from armear_jax import pipeline as P
+    from armear_jax import simulation as S
+
+    world = S.make_world(135.0, 265.0, "vacuum_pump", -5.0, seed=18, talker_distance=2.0, face_height=0.65)
+    r = R.render(world.scene, {"stat_1": R.ArmDevice(tuple(float(v) for v in named_pose("stat_1")))},
+                 D.embedded_speech("test")[0].load()[: 3 * FS])["stat_1"]
+    spectrum = np.asarray(aj.stft(jnp.asarray(r.mixture)))[aj.REFERENCE_MIC]
+    assert np.sum(np.abs(spectrum[0]) ** 2) < 0.25 * np.sum(np.abs(spectrum) ** 2)
+    masks = P.oracle_masker(P.Recording(r.mixture, np.zeros(7), r.speech, r.noise), aj.stft(jnp.asarray(r.mixture)))
+    rng = np.random.default_rng(0)
+    scores = []
+    for k in range(3):
+        mixture = r.mixture + (k > 0) * 1e-6 * r.mixture.std() * rng.standard_normal(r.mixture.shape)
+        out, _ = P.mvdr_enhance(aj.stft(jnp.asarray(mixture, jnp.float32)), masks, aj.REFERENCE_MIC, mixture.shape[-1])
+        scores.append(float(aj.si_sdr(out, r.speech[aj.REFERENCE_MIC])))
+    assert np.ptp(scores) < 0.3, scores

@@ -214,3 +214,25 @@ def test_overall_summary_counts_runs_and_improvements(tmp_path):
     text = overall_summary(_write(tmp_path / "results.csv", overall.FIELDS, rows), tmp_path)
     assert "| -5 | 6 | 100 % | 83 % | 1.0 cm | -5.0 | 1.0 (+6.0) | 3.0 | 40.0 | 10.0 | 0 % |" in text
     assert (tmp_path / "improvement.png").stat().st_size > 10_000
+
+
+def test_a_no_asr_run_gets_its_wer_from_transcripts_at_its_recorded_poses(tmp_path):
+    base = dict(snr_db=0.0, talker_doa=45, distance=1.5, face_height=0.85, noise_doa=135, noise="drill", reference=16,
+                words=10, seconds=3.0, proxy_db="", proxy_sdr_db="", si_sdr_tail_b_db="", si_sdr_tail_c_db="",
+                text="", wer="")
+    q = {d: " ".join(f"{10.0 * k + i:.3f}" for i in range(7)) for k, d in enumerate(study.DEVICES[:4])}
+    rows = [dict(base, geometry=g, device=d, masks="dnn", si_sdr_db=8.0, q_deg=q[d]) for g in ("g1", "g2")
+            for d in study.DEVICES[:4]]
+    rows[-1]["q_deg"] = ""  # g2 lacks one pose: nothing recorded to transcribe at
+    for name, table in (("results.csv", rows), ("transcripts.csv", [dict(r, wer=0.2, text="said", si_sdr_db=8.25)
+                                                                    for r in rows[:4]])):
+        with open(tmp_path / name, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=study.FIELDS)
+            writer.writeheader()
+            writer.writerows(table)
+    poses = study.recorded_poses(rows, "g1")
+    np.testing.assert_allclose(poses["optim_sdr"], np.deg2rad(np.arange(10.0, 17.0)))  # DEVICES[1]
+    assert set(poses) == set(study.DEVICES[:4]) and study.recorded_poses(rows, "g2") is None
+    text = summarise(tmp_path / "results.csv", tmp_path)
+    assert "| Optim. (paper's IK) | 20.0 |" in text and "(word-weighted mean, %; 1 geometries per cell)" in text
+    assert "The WER of 4 rows comes from `transcripts.csv`" in text and "reproduced within 0.250 dB" in text

@@ -13,6 +13,8 @@ from armear_jax.room.directivity import Directivity as Directivity
 from armear_jax.room.fields import diffuse_coherence as diffuse_coherence
 from armear_jax.room.fields import diffuse_noise as diffuse_noise
 from armear_jax.room.fields import position_from_doa as position_from_doa
+from armear_jax.room.propagation import HIGHPASS_HZ as HIGHPASS_HZ
+from armear_jax.room.propagation import highpass_response as highpass_response
 from armear_jax.room.propagation import Paths as Paths
 from armear_jax.room.propagation import Shadowing as Shadowing
 from armear_jax.room.propagation import band_partition as band_partition

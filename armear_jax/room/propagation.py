@@ -9,6 +9,10 @@ sums to one, so the transfer function at any frequency is the DFT of the impulse
 
 Shapes: mics ``[C, 3]``, images ``[I, 3]``, bands ``[B]``, frequencies ``[F]``; transfer
 functions ``[F, C]``; impulse responses ``[C, L]``.
+
+Both are high-passed (`HIGHPASS_HZ`) as in Allen and Berkley's image method and pyroomacoustics: summed images give an impulse response a large, unphysical gain near DC. Left in, it made the
+simulated noise's 0-31 Hz bin hold 40-70 % of a mic's energy with low-frequency noise, and there the
+float32 MVDR's SI-SDR moved by up to 7 dB with a -120 dB perturbation of the input.
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ from armear_jax.stft import SAMPLE_RATE
 from armear_jax.steering import SPEED_OF_SOUND
 
 __all__ = [
+    "HIGHPASS_HZ",
+    "highpass_response",
     "Shadowing",
     "Paths",
     "image_paths",
@@ -50,6 +56,7 @@ __all__ = [
     "KERNEL_HALF_WIDTH",
 ]
 
+HIGHPASS_HZ = 10.0  # the RIR high-pass: 2nd-order Butterworth at 10 Hz, pyroomacoustics' default (there zero-phase)
 KERNEL_HALF_WIDTH = 31  # taps each side of the Hann-windowed sinc fractional delay (63 taps)
 _FARROW_DEGREE = 6  # polynomial degree of the Farrow fractional delay
 _TAPER_WIDTH = 0.25  # m: images fade out, and the tail fades in, over this distance
@@ -161,6 +168,23 @@ def band_partition(freqs: jax.Array, bands: tuple[float, ...]) -> jax.Array:
     return low_w + high_w
 
 
+def highpass_response(freqs, cutoff: float = HIGHPASS_HZ, sample_rate: float = SAMPLE_RATE) -> jax.Array:
+    """Complex response ``[F]`` at `freqs` ``[F]`` Hz of the RIR high-pass, the bilinear 2nd-order Butterworth
+    high-pass at `cutoff` Hz (scipy's ``butter(2, cutoff, "highpass")``, causal); 1 where `cutoff` is 0.
+
+    ``H = s² / (s² - (t c)² - j√2 t s c)`` with ``s, c = sin, cos(π f / fs)`` and ``t = tan(π cutoff / fs)``:
+    the prewarped analog ``(jx)² / ((jx)² + √2 jx + 1)``, written without the cancellation of the filter's
+    coefficients near DC."""
+    freqs = jnp.asarray(freqs)
+    if cutoff <= 0:
+        return jax.lax.complex(jnp.ones_like(freqs), jnp.zeros_like(freqs))
+    if not 0 < cutoff < sample_rate / 2:
+        raise ValueError(f"`cutoff` must be in (0, {sample_rate / 2:g}) Hz, or 0 for none; got {cutoff}.")
+    angle = jnp.pi * freqs / sample_rate
+    s, tc = jnp.sin(angle), float(np.tan(np.pi * cutoff / sample_rate)) * jnp.cos(angle)
+    return jax.lax.complex(s**2, jnp.zeros_like(s)) / jax.lax.complex(s**2 - tc**2, -(2.0**0.5) * s * tc)
+
+
 def _fast_size(n: int) -> int:
     """The smallest 5-smooth integer >= n (XLA's FFT is several times slower on sizes with large primes)."""
     best = 1 << (n - 1).bit_length()
@@ -207,29 +231,33 @@ def _grid_sum(amplitude: jax.Array, delay: jax.Array, start: float, step: float,
 
 
 def transfer_function(room: Room, source: jax.Array, mics: jax.Array, freqs, order: int = 6,
-                      speed_of_sound: float = SPEED_OF_SOUND, **patterns) -> jax.Array:
+                      speed_of_sound: float = SPEED_OF_SOUND, highpass_hz: float = HIGHPASS_HZ,
+                      sample_rate: float = SAMPLE_RATE, **patterns) -> jax.Array:
     """Acoustic transfer functions ``[F, C]`` from `source` ``[3]`` to `mics` ``[C, 3]`` at `freqs` ``[F]`` Hz.
 
     ``H(f, c) = Σ_i g(f, c, i) / r_ci · exp(-j 2π f r_ci / c)`` over the images up to `order`
-    (no stochastic tail); differentiable in the positions, the room and the absorption.
+    (no stochastic tail), times the RIR high-pass (`highpass_response`; ``highpass_hz=0`` for none);
+    differentiable in the positions, the room and the absorption.
     `patterns` are `image_paths`' directivity and shadowing arguments. A concrete, evenly
     spaced `freqs` (e.g. the STFT bins) takes a factored path (2√F exponentials per path and
     small GEMMs); any other grid sums directly (memory ``F · C · I``).
     """
     paths = image_paths(room, source, mics, order, **patterns)
     weights = band_partition(jnp.asarray(freqs, mics.dtype), paths.bands)  # [B, F]
+    highpass = highpass_response(jnp.asarray(freqs, mics.dtype), highpass_hz, sample_rate)[:, None]  # [F, 1]
     amplitude = paths.gain / paths.distance[None]  # [B, C, I]
     delay = paths.distance / speed_of_sound  # [C, I]
     step = _uniform_step(freqs)
     if step is not None:
         real, imag = _grid_sum(amplitude, delay, float(np.asarray(freqs)[0]), step, len(freqs))  # [B, C, F]
-        return jax.lax.complex(jnp.einsum("bf,bcf->fc", weights, real), jnp.einsum("bf,bcf->fc", weights, imag))
+        return highpass * jax.lax.complex(jnp.einsum("bf,bcf->fc", weights, real),
+                                          jnp.einsum("bf,bcf->fc", weights, imag))
     freqs = jnp.asarray(freqs, mics.dtype)
     per_frequency = jnp.einsum("bf,bci->fci", weights, amplitude)
     phase = -2.0 * jnp.pi * freqs[:, None, None] * delay[None]  # [F, C, I]
     real = jnp.sum(per_frequency * jnp.cos(phase), axis=-1)
     imag = jnp.sum(per_frequency * jnp.sin(phase), axis=-1)
-    return jax.lax.complex(real, imag)
+    return highpass * jax.lax.complex(real, imag)
 
 
 @functools.lru_cache(maxsize=4)
@@ -310,13 +338,15 @@ def tail_energy(room: Room, times: jax.Array, bands: tuple[float, ...], source_p
 
 def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length: int, order: int = 6, *,
                           tail: bool = False, key: jax.Array | None = None, sample_rate: float = SAMPLE_RATE,
-                          speed_of_sound: float = SPEED_OF_SOUND, **patterns) -> jax.Array:
+                          speed_of_sound: float = SPEED_OF_SOUND, highpass_hz: float = HIGHPASS_HZ,
+                          **patterns) -> jax.Array:
     """Room impulse responses ``[C, L]`` from `source` ``[3]`` to `mics` ``[C, 3]``; sample 0 is emission.
 
     Images up to `order` as band-limited impulses. With ``tail=True`` (needs a PRNG `key`) the
     images fade out beyond the radius where the model of that order is complete and a
     stochastic tail fades in: diffuse (sinc-coherent across mics), with the expected energy
     and decay of the missing images (`tail_energy`), so RT60s of 0.3-1 s need only a low order.
+    The result is high-passed at `highpass_hz` (`highpass_response`; 0 for none).
     `patterns` are `image_paths`' directivity and shadowing arguments.
     """
     if tail and key is None:
@@ -329,6 +359,8 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
         amplitude = amplitude * jax.nn.sigmoid((radius - paths.distance) / (0.25 * _TAPER_WIDTH))[None]
     banded = len(paths.bands) > 1
     needed = (2 * length if banded else length) + 2 * KERNEL_HALF_WIDTH  # room for zero-phase band filters
+    if highpass_hz > 0:  # ... and for the high-pass's ringing (decays by e^-4 over 1 / highpass_hz seconds)
+        needed += int(np.ceil(sample_rate / highpass_hz))
     fft_size = _fast_size(needed)
     spectra = _impulse_spectra(delay, amplitude, length, fft_size)  # [B, C, F]
     if tail:
@@ -340,11 +372,12 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
         # One realisation shared by the bands, so the band partition (summing to 1) keeps its energy.
         noise = diffuse_noise(key, jax.lax.stop_gradient(mics), length, sample_rate, speed_of_sound)  # [C, L]
         spectra = spectra + jnp.fft.rfft(envelope[:, None, :] * noise[None], n=fft_size, axis=-1)
+    freqs = jnp.asarray(np.fft.rfftfreq(fft_size, 1.0 / sample_rate), mics.dtype)
     if banded:
-        freqs = jnp.asarray(np.fft.rfftfreq(fft_size, 1.0 / sample_rate), mics.dtype)
         spectrum = jnp.einsum("bf,bcf->cf", band_partition(freqs, paths.bands).astype(spectra.dtype), spectra)
     else:
         spectrum = spectra[0]
+    spectrum = spectrum * highpass_response(freqs, highpass_hz, sample_rate)[None].astype(spectrum.dtype)
     return jnp.fft.irfft(spectrum, n=fft_size, axis=-1)[:, :length]
 
 

@@ -1,12 +1,13 @@
-"""python -m studies.pose_optimisation --grid quick|full [--out DIR] [--no-asr] [--limit N]
+"""python -m studies.pose_optimisation --grid quick|wide|full [--out DIR] [--no-asr | --transcribe] [--limit N]
 
-Runs (or resumes) the study, then writes summary.md, metrics_vs_snr.png and proxy_vs_rendered.png."""
+Runs (or resumes) the study, then writes summary.md, metrics_vs_snr.png and proxy_vs_rendered.png.
+--transcribe adds Whisper WER to a run made with --no-asr, at the poses it recorded (transcripts.csv)."""
 
 import argparse
 import os
 from pathlib import Path
 
-from studies.pose_optimisation.run import GRIDS, run
+from studies.pose_optimisation.run import GRIDS, run, transcribe
 from studies.pose_optimisation.summary import summarise
 
 
@@ -15,11 +16,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m studies.pose_optimisation", description=__doc__)
     parser.add_argument("--grid", choices=sorted(GRIDS), default="quick")
     parser.add_argument("--out", type=Path, default=None, help="default studies/pose_optimisation/results/GRID")
-    parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
+    asr = parser.add_mutually_exclusive_group()
+    asr.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
+    asr.add_argument("--transcribe", action="store_true",
+                     help="WER for an earlier --no-asr run: re-render at its recorded poses and transcribe")
     parser.add_argument("--limit", type=int, default=None, help="only the first N geometries")
     args = parser.parse_args()
     out = args.out or Path(__file__).parent / "results" / args.grid
-    path = run(args.grid, out, asr=not args.no_asr, limit=args.limit)
+    if args.transcribe:
+        transcribe(args.grid, out, limit=args.limit)
+        path = out / "results.csv"
+    else:
+        path = run(args.grid, out, asr=not args.no_asr, limit=args.limit)
     print(summarise(path, out))
 
 

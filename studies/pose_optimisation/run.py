@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from studies.pose_optimisation.summary import TRANSCRIPTS
+
 FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
           "reference", "si_sdr_db", "wer", "words", "seconds", "proxy_db", "proxy_sdr_db", "si_sdr_tail_b_db",
           "si_sdr_tail_c_db", "q_deg", "text"]
@@ -99,9 +101,9 @@ class Study:
         a, b = pool[geometry.index % len(pool)], pool[(geometry.index + 1) % len(pool)]
         return np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
 
-    def poses(self, geometry: Geometry, world):
-        """The paper's IK pose, the SINR- and SDR-optimised poses and their rendered refinement (all checked),
-        and the proxy scene."""
+    def poses(self, geometry: Geometry, world) -> dict[str, np.ndarray]:
+        """``{device: q [7]}``: the paper's IK pose, the SINR- and SDR-optimised poses and their rendered
+        refinement (all checked)."""
         from armear_jax import arm as A
         from armear_jax import datasets as D
         from armear_jax import pose_optimisation as O
@@ -130,7 +132,7 @@ class Study:
         if refined.q is None:
             raise RuntimeError("no refined pose passed the safety checks")
         return {"paper": paper.q, "optim": optimised["sinr"].q, "optim_sdr": optimised["sdr"].q,
-                "optim_rendered": refined.q}, scene
+                "optim_rendered": refined.q}
 
     def tail_realisations(self, world, mics: dict, speech: np.ndarray, snr: float) -> dict:
         """``{device: (SI-SDR under tail b, under tail c)}``: oracle-mask MVDR at mic 16 (`rendered_si_sdr`, the
@@ -149,7 +151,9 @@ class Study:
             values.append(np.asarray(_rendered_batch()(stacked, objective)))
         return {name: (float(values[0][k]), float(values[1][k])) for k, name in enumerate(mics)}
 
-    def run_geometry(self, geometry: Geometry, store, snrs) -> None:
+    def run_geometry(self, geometry: Geometry, store, snrs, chosen: dict | None = None) -> None:
+        """Measure `geometry` at `snrs` into `store`. `chosen` ``{device: q [7]}`` (the poses an earlier run
+        recorded, `recorded_poses`) skips the optimisation and the extra tail realisations."""
         import jax.numpy as jnp
 
         import armear_jax as aj
@@ -162,7 +166,9 @@ class Study:
 
         world = S.make_world(geometry.talker_doa, geometry.noise_doa, geometry.noise, 0.0, seed=geometry.index,
                              talker_distance=geometry.distance, face_height=geometry.face_height)
-        chosen, scene = self.poses(geometry, world)
+        tails_wanted = chosen is None
+        chosen = self.poses(geometry, world) if chosen is None else chosen
+        scene = O.pose_scene(world.scene)
         arm_poses = {**chosen, **{f"stat_{k}": A.named_pose(f"stat_{k}") for k in (1, 2, 3)}}
         ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(chosen["paper"], jnp.float32))
                         .end_effector_position)
@@ -191,7 +197,7 @@ class Study:
                 continue
             scale = np.float32(10 ** (-snr / 20))
             proxy_sdr = proxies("sdr", O.pose_scene(dataclasses.replace(world.scene, snr_db=snr)))
-            tails = self.tail_realisations(world, mics, speech, snr) if snr == TAIL_SNR else {}
+            tails = self.tail_realisations(world, mics, speech, snr) if tails_wanted and snr == TAIL_SNR else {}
             rows, heard = [], []  # heard: (row, clip) pairs to transcribe
             for name, r in rendered.items():
                 noise = r.noise * scale
@@ -267,22 +273,52 @@ def _rendered_batch():
     return jax.jit(jax.vmap(O.rendered_si_sdr_of_positions, in_axes=(0, None)))
 
 
+def recorded_poses(rows: list[dict], geometry: str) -> dict[str, np.ndarray] | None:
+    """``{device: q [7]}`` (radians) of the optimised and the paper's poses as the rows of `geometry` recorded them
+    (``q_deg``, 1e-3 degree: under 30 um at the end effector), or None where the geometry has no complete record."""
+    q = {r["device"]: r["q_deg"] for r in rows if r["geometry"] == geometry and r["q_deg"] != ""}
+    if not all(d in q for d in DEVICES[:4]):
+        return None
+    return {d: np.deg2rad(np.array(q[d].split(), float)) for d in DEVICES[:4]}
+
+
 def run(grid: str, out: Path, asr: bool = True, limit: int | None = None) -> Path:
     """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
     from studies._store import ResultStore
 
     store = ResultStore(out / "results.csv", FIELDS, key_size=4)
+    return _sweep(grid, store, Study(asr), limit)
+
+
+def transcribe(grid: str, out: Path, limit: int | None = None) -> Path:
+    """Whisper WER for a run made without it (``asr=False``, e.g. on the GPU machine, which has no Whisper): each
+    geometry of ``out/results.csv`` is rendered and beamformed again at the poses its rows recorded (nothing is
+    re-optimised) and transcribed. Whole rows go to ``out/transcripts.csv`` (resumable); `summary.load` takes
+    the WER from there and reports how closely the SI-SDR was reproduced. Returns its path."""
+    from studies._store import ResultStore
+
+    recorded = ResultStore(out / "results.csv", FIELDS, key_size=4).rows()
+    store = ResultStore(out / TRANSCRIPTS, FIELDS, key_size=4)
+    return _sweep(grid, store, Study(asr=True), limit, recorded)
+
+
+def _sweep(grid: str, store, study: Study, limit: int | None, recorded: list[dict] | None = None) -> Path:
+    """`study.run_geometry` over the grid's first `limit` geometries not yet in `store`, with progress; at the
+    optimised poses, or at those the `recorded` rows hold (geometries without them are skipped)."""
     cases = geometries(grid)[:limit]
-    study = Study(asr)
     snrs = GRIDS[grid]["snrs"]
     start = time.perf_counter()
     for k, geometry in enumerate(cases):
         if all(store.done(geometry.name, s, d, "dnn") for s in snrs for d in DEVICES):
             print(f"[{k + 1}/{len(cases)}] {geometry.name}: done earlier", flush=True)
             continue
+        poses = None if recorded is None else recorded_poses(recorded, geometry.name)
+        if recorded is not None and poses is None:
+            print(f"[{k + 1}/{len(cases)}] {geometry.name}: skipped (no poses recorded yet)", flush=True)
+            continue
         t = time.perf_counter()
         try:
-            study.run_geometry(geometry, store, snrs)
+            study.run_geometry(geometry, store, snrs, poses)
         except RuntimeError as error:
             print(f"[{k + 1}/{len(cases)}] {geometry.name}: skipped ({error})", flush=True)
             continue

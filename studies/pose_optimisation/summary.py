@@ -16,9 +16,39 @@ LABEL = {"optim": "Optim. (SINR gradient)", "optim_sdr": "Optim. (SDR gradient)"
          "shotgun": "Shotgun", "input_mic16_stat_1": "mic 16, Stat. 1"}
 
 
-def load(path) -> list[dict]:
+TRANSCRIPTS = "transcripts.csv"  # written by `run.transcribe` beside results.csv
+KEY = ("geometry", "snr_db", "device", "masks")
+
+
+def _read(path) -> list[dict]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def load(path) -> list[dict]:
+    """The rows of `path`. Where a ``transcripts.csv`` lies beside it (`run.transcribe`), a row without a WER
+    takes the WER and text of the transcribed row with its key, and ``si_sdr_reproduced_db``, the SI-SDR
+    that row measured again at the recorded pose."""
+    rows = _read(path)
+    transcripts = Path(path).with_name(TRANSCRIPTS)
+    if transcripts.exists():
+        heard = {tuple(t[k] for k in KEY): t for t in _read(transcripts)}
+        for r in rows:
+            t = heard.get(tuple(r[k] for k in KEY))
+            if t is not None and r["wer"] == "":
+                r.update(wer=t["wer"], text=t["text"], si_sdr_reproduced_db=t["si_sdr_db"])
+    return rows
+
+
+def _reproduction(rows) -> str:
+    """How closely the transcription pass reproduced the SI-SDR of the rows whose WER it supplied."""
+    diffs = np.array([float(r["si_sdr_reproduced_db"]) - float(r["si_sdr_db"]) for r in rows
+                      if r.get("si_sdr_reproduced_db", "") != ""])
+    if not diffs.size:
+        return ""
+    return (f"\n\nThe WER of {diffs.size} rows comes from `{TRANSCRIPTS}` (`--transcribe`: rendered and beamformed "
+            f"again at the poses the run recorded). Their SI-SDR was reproduced within {np.abs(diffs).max():.3f} dB "
+            f"(mean |difference| {np.abs(diffs).mean():.4f} dB).")
 
 
 def _mean(rows, value: str, weight: str) -> float:
@@ -43,7 +73,8 @@ def _table(rows, masks: str, value: str, weight: str, scale: float, unit: str) -
             continue
         lines.append(f"| {LABEL[device]} | " + " | ".join("—" if np.isnan(c) else f"{c * scale:.{1 if scale == 100 else 2}f}"
                                                           for c in cells) + " |")
-    return "\n".join(lines) + f"\n\n({unit}; {len({r['geometry'] for r in rows})} geometries per cell)"
+    measured = {r["geometry"] for r in rows if r[value] != ""}
+    return "\n".join(lines) + f"\n\n({unit}; {len(measured)} geometries per cell)"
 
 
 def _references(rows) -> str:
@@ -168,7 +199,7 @@ def summarise(path, out: Path) -> str:
 
 ## WER (%), DNN masks, Whisper base
 
-{_table(rows, "dnn", "wer", "words", 100.0, "word-weighted mean, %")}
+{_table(rows, "dnn", "wer", "words", 100.0, "word-weighted mean, %")}{_reproduction(rows)}
 
 ## Reference mic on the optimised pose (DNN masks)
 
