@@ -37,8 +37,11 @@ elif [ "$STUDY" = enhancement ]; then  # SI-SDR only: no Whisper on that machine
   head -5 "$OUT/enhancement_paper/log.txt"; grep "^\[" "$OUT/enhancement_paper/log.txt" | tail -3; tail -25 "$OUT/enhancement_paper/log.txt"
 elif [ "$STUDY" = pose ]; then  # the wide pose-optimisation grid, SI-SDR only (no Whisper there)
   mkdir -p "$OUT/pose_wide"
-  [ -f studies/pose_optimisation/results/wide/results.csv ] && cp studies/pose_optimisation/results/wide/results.csv "$OUT/pose_wide/"
-  timeout "${SECONDS_LIMIT:-540}" python -m studies.pose_optimisation --grid wide --no-asr --out "$OUT/pose_wide" 2>&1 \
+  # START=K: geometries K.. only, into a fresh CSV that concatenates with this checkout's (e.g. the CPU's first K)
+  [ -z "${START:-}" ] && [ -f studies/pose_optimisation/results/wide/results.csv ] \
+    && cp studies/pose_optimisation/results/wide/results.csv "$OUT/pose_wide/"
+  timeout "${SECONDS_LIMIT:-540}" python -m studies.pose_optimisation --grid wide --no-asr --start "${START:-0}" \
+    --out "$OUT/pose_wide" 2>&1 \
     | grep -v warp > "$OUT/pose_wide/log.txt"
   grep "^\[" "$OUT/pose_wide/log.txt" | tail -4; tail -5 "$OUT/pose_wide/log.txt"
 fi

@@ -10,9 +10,10 @@ sums to one, so the transfer function at any frequency is the DFT of the impulse
 Shapes: mics ``[C, 3]``, images ``[I, 3]``, bands ``[B]``, frequencies ``[F]``; transfer
 functions ``[F, C]``; impulse responses ``[C, L]``.
 
-Both are high-passed (`HIGHPASS_HZ`) as in Allen and Berkley's image method and pyroomacoustics: summed images give an impulse response a large, unphysical gain near DC. Left in, it made the
-simulated noise's 0-31 Hz bin hold 40-70 % of a mic's energy with low-frequency noise, and there the
-float32 MVDR's SI-SDR moved by up to 7 dB with a -120 dB perturbation of the input.
+Both are high-passed (`HIGHPASS_HZ`), as in Allen and Berkley's image method and pyroomacoustics: the
+summed images give an impulse response a large, unphysical gain near DC. Left in, with low-frequency
+noise it put 40-70 % of a mic's energy in the 0-31 Hz STFT bin, and there the float32 MVDR's SI-SDR
+moved by up to 7 dB under a -120 dB perturbation of the input.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""python -m studies.pose_optimisation --grid quick|wide|full [--out DIR] [--no-asr | --transcribe] [--limit N]
+"""python -m studies.pose_optimisation --grid quick|wide|full [--out DIR] [--no-asr | --transcribe]
+                                   [--start K] [--limit N]
 
 Runs (or resumes) the study, then writes summary.md, metrics_vs_snr.png and proxy_vs_rendered.png.
 --transcribe adds Whisper WER to a run made with --no-asr, at the poses it recorded (transcripts.csv)."""
@@ -21,13 +22,14 @@ def main() -> None:
     asr.add_argument("--transcribe", action="store_true",
                      help="WER for an earlier --no-asr run: re-render at its recorded poses and transcribe")
     parser.add_argument("--limit", type=int, default=None, help="only the first N geometries")
+    parser.add_argument("--start", type=int, default=0, help="skip the first K geometries (another machine's)")
     args = parser.parse_args()
     out = args.out or Path(__file__).parent / "results" / args.grid
     if args.transcribe:
-        transcribe(args.grid, out, limit=args.limit)
+        transcribe(args.grid, out, limit=args.limit, start=args.start)
         path = out / "results.csv"
     else:
-        path = run(args.grid, out, asr=not args.no_asr, limit=args.limit)
+        path = run(args.grid, out, asr=not args.no_asr, limit=args.limit, start=args.start)
     print(summarise(path, out))
 
 

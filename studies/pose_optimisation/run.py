@@ -282,15 +282,16 @@ def recorded_poses(rows: list[dict], geometry: str) -> dict[str, np.ndarray] | N
     return {d: np.deg2rad(np.array(q[d].split(), float)) for d in DEVICES[:4]}
 
 
-def run(grid: str, out: Path, asr: bool = True, limit: int | None = None) -> Path:
-    """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
+def run(grid: str, out: Path, asr: bool = True, limit: int | None = None, start: int = 0) -> Path:
+    """Run (or resume) geometries ``start .. limit - 1`` of `grid`, writing ``out/results.csv``; returns its path.
+    Disjoint spans run on two machines make CSVs that concatenate."""
     from studies._store import ResultStore
 
     store = ResultStore(out / "results.csv", FIELDS, key_size=4)
-    return _sweep(grid, store, Study(asr), limit)
+    return _sweep(grid, store, Study(asr), slice(start, limit))
 
 
-def transcribe(grid: str, out: Path, limit: int | None = None) -> Path:
+def transcribe(grid: str, out: Path, limit: int | None = None, start: int = 0) -> Path:
     """Whisper WER for a run made without it (``asr=False``, e.g. on the GPU machine, which has no Whisper): each
     geometry of ``out/results.csv`` is rendered and beamformed again at the poses its rows recorded (nothing is
     re-optimised) and transcribed. Whole rows go to ``out/transcripts.csv`` (resumable); `summary.load` takes
@@ -299,13 +300,13 @@ def transcribe(grid: str, out: Path, limit: int | None = None) -> Path:
 
     recorded = ResultStore(out / "results.csv", FIELDS, key_size=4).rows()
     store = ResultStore(out / TRANSCRIPTS, FIELDS, key_size=4)
-    return _sweep(grid, store, Study(asr=True), limit, recorded)
+    return _sweep(grid, store, Study(asr=True), slice(start, limit), recorded)
 
 
-def _sweep(grid: str, store, study: Study, limit: int | None, recorded: list[dict] | None = None) -> Path:
-    """`study.run_geometry` over the grid's first `limit` geometries not yet in `store`, with progress; at the
+def _sweep(grid: str, store, study: Study, span: slice, recorded: list[dict] | None = None) -> Path:
+    """`study.run_geometry` over the grid's geometries in `span` not yet in `store`, with progress; at the
     optimised poses, or at those the `recorded` rows hold (geometries without them are skipped)."""
-    cases = geometries(grid)[:limit]
+    cases = geometries(grid)[span]
     snrs = GRIDS[grid]["snrs"]
     start = time.perf_counter()
     for k, geometry in enumerate(cases):
