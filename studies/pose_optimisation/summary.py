@@ -242,7 +242,8 @@ def _plots(rows, out: Path, agreements) -> None:
                 ax.plot(snrs, values, "o-", label=LABEL[device], lw=2.2 if device.startswith("optim") else 1.2)
         ax.set(xlabel="input SNR on sub-array A (dB)", title=title)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "metrics_vs_snr.png", dpi=110)
     plt.close(fig)
