@@ -73,6 +73,7 @@ def test_summary_recomputes_the_means_from_the_rows(tmp_path):
     assert "Optim. (SINR gradient) − paper's pose: +1.00 dB on the mean of the three realisations; better in 67 % " \
            "of the 6 (geometry, realisation) pairs; per realisation +2.00, -1.00, +2.00 dB" in text
     assert "| 1.5 m, oracle | 10.75 | 7.75 | 8.75 |" in text  # by distance, one SNR
+    assert "| 1.5 m | 10.0 | 30.0 | 30.0 | 16 |" in text  # WER by distance: optim, optim_sdr, paper; paper's words
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
 
 

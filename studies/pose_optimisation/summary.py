@@ -148,6 +148,23 @@ def _by_distance(rows) -> str:
     return "\n".join(lines) + "\n\n(" + " / ".join(f"{s:g}" for s in snrs) + " dB input SNR)"
 
 
+def _wer_by(rows, field: str, unit: str) -> str:
+    """Word-weighted WER (DNN masks, all SNRs pooled) per value of `field` for the optimised poses, the paper's
+    and the shotgun; "—" where no row of that value was transcribed."""
+    devices = [d for d in ORDER if (d.startswith("optim") or d in ("paper", "shotgun"))
+               and any(r["device"] == d for r in rows)]
+    lines = [f"| {field.replace('_', ' ')} | " + " | ".join(LABEL[d] for d in devices) + " | words |",
+             "|---|" + "---|" * (len(devices) + 1)]
+    for value in sorted({float(r[field]) for r in rows}):
+        picked = {d: [r for r in rows if r["device"] == d and r["masks"] == "dnn" and float(r[field]) == value]
+                  for d in devices}
+        cells = [_mean(picked[d], "wer", "words") * 100 for d in devices]
+        words = sum(float(r["words"]) for r in picked["paper"] if r["wer"] != "")
+        lines.append(f"| {value:g} {unit} | " + " | ".join("—" if np.isnan(c) else f"{c:.1f}" for c in cells)
+                     + f" | {words:.0f} |")
+    return "\n".join(lines) + "\n\n(%, DNN masks, word-weighted over the four SNRs; words: the paper pose's per cell)"
+
+
 TAILS = ("si_sdr_db", "si_sdr_tail_b_db", "si_sdr_tail_c_db")
 
 
@@ -208,6 +225,12 @@ def summarise(path, out: Path) -> str:
 ## SI-SDR (dB) by talker distance: the optimised poses and the paper's
 
 {_by_distance(rows)}
+
+## WER (%) by talker distance and by face height
+
+{_wer_by(rows, "distance", "m")}
+
+{_wer_by(rows, "face_height", "m")}
 
 ## Proxies against the rendered metric
 
