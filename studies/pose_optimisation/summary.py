@@ -159,7 +159,7 @@ def _wer_by(rows, field: str, unit: str) -> str:
         picked = {d: [r for r in rows if r["device"] == d and r["masks"] == "dnn" and float(r[field]) == value]
                   for d in devices}
         cells = [_mean(picked[d], "wer", "words") * 100 for d in devices]
-        words = sum(float(r["words"]) for r in picked["paper"] if r["wer"] != "")
+        words = sum(float(r["words"]) for r in picked.get("paper", ()) if r["wer"] != "")
         lines.append(f"| {value:g} {unit} | " + " | ".join("—" if np.isnan(c) else f"{c:.1f}" for c in cells)
                      + f" | {words:.0f} |")
     return "\n".join(lines) + "\n\n(%, DNN masks, word-weighted over the four SNRs; words: the paper pose's per cell)"
