@@ -74,7 +74,24 @@ def test_summary_recomputes_the_means_from_the_rows(tmp_path):
            "of the 6 (geometry, realisation) pairs; per realisation +2.00, -1.00, +2.00 dB" in text
     assert "| 1.5 m, oracle | 10.75 | 7.75 | 8.75 |" in text  # by distance, one SNR
     assert "| 1.5 m | 10.0 | 30.0 | 30.0 | 16 |" in text  # WER by distance: optim, optim_sdr, paper; paper's words
+    assert "| Optim. (SINR gradient) | SI-SDR, oracle masks (dB) | +2.00 [+2.00, +2.00] |" in text  # paired gains
+    assert "| Optim. (SINR gradient) | WER, DNN masks (points) | -20.0 [-20.0, -20.0] |" in text
+    assert "| Optim. (SDR gradient) | SI-SDR, DNN masks (dB) | -1.00 [-1.00, -1.00] |" in text
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
+
+
+def test_paired_gain_interval_is_the_normal_one_for_many_geometries_and_names_bad_input():
+    from studies.pose_optimisation.summary import paired_gain
+
+    diffs = np.random.default_rng(3).normal(0.5, 1.0, 400)
+    gain, low, high = paired_gain(diffs, np.ones(400), resamples=4000)
+    half = 1.96 * diffs.std() / np.sqrt(diffs.size)  # the central limit theorem's 95 % interval
+    assert gain == pytest.approx(diffs.mean()) and low < gain < high
+    assert (high - low) / 2 == pytest.approx(half, rel=0.1) and (low + high) / 2 == pytest.approx(gain, abs=0.02)
+    heavy = paired_gain([0.0, 1.0], [1.0, 3.0])  # weights count: (0 * 1 + 1 * 3) / 4
+    assert heavy[0] == pytest.approx(0.75) and heavy[1] == 0.0 and heavy[2] == 1.0
+    with pytest.raises(ValueError, match=r"got \(3,\) and \(2,\)"):
+        paired_gain([1.0, 2.0, 3.0], [1.0, 1.0])
 
 
 def test_ssl_grid_is_the_papers_and_the_table_counts_within_15_degrees(tmp_path):

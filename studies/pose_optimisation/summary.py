@@ -165,6 +165,56 @@ def _wer_by(rows, field: str, unit: str) -> str:
     return "\n".join(lines) + "\n\n(%, DNN masks, word-weighted over the four SNRs; words: the paper pose's per cell)"
 
 
+def paired_gain(diffs, weights, resamples: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """Weighted mean of per-geometry differences ``[G]`` (weights ``[G]``) and its 95 % percentile bootstrap
+    interval, resampling the geometries with replacement: ``(gain, low, high)``."""
+    diffs, weights = np.asarray(diffs, float), np.asarray(weights, float)
+    if diffs.shape != weights.shape or diffs.ndim != 1 or not diffs.size:
+        raise ValueError(f"paired_gain: expected two equally long non-empty [G] arrays, got {diffs.shape} and "
+                         f"{weights.shape}")
+    picks = np.random.default_rng(seed).integers(0, diffs.size, (resamples, diffs.size))
+    boot = np.sum(diffs[picks] * weights[picks], axis=1) / np.sum(weights[picks], axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return float(np.sum(diffs * weights) / np.sum(weights)), float(low), float(high)
+
+
+def _signed(value: float, digits: int) -> str:
+    """``value`` with its sign, and "+0.0" rather than "-0.0" where it rounds to zero."""
+    return f"{value if round(value, digits) else 0.0:+.{digits}f}"
+
+
+GAINS = (("oracle", "si_sdr_db", "seconds", 1.0, "SI-SDR, oracle masks (dB)"),
+         ("dnn", "si_sdr_db", "seconds", 1.0, "SI-SDR, DNN masks (dB)"),
+         ("dnn", "wer", "words", 100.0, "WER, DNN masks (points)"))
+
+
+def _gains(rows) -> str:
+    """Each optimised pose minus the paper's on the same geometries, per measure and SNR, with bootstrap
+    intervals over geometries (the paper pose's row gives the weight: same speech, same duration and words)."""
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    value_of = {(r["geometry"], float(r["snr_db"]), r["device"], r["masks"]): r for r in rows}
+    lines = ["| device | measure | " + " | ".join(f"{s:g} dB" for s in snrs) + " |",
+             "|---|---|" + "---|" * len(snrs)]
+    geometries = sorted({r["geometry"] for r in rows})
+    for device in (d for d in ORDER if d.startswith("optim") and any(r["device"] == d for r in rows)):
+        for masks, value, weight, scale, measure in GAINS:
+            cells = []
+            for s in snrs:
+                pairs = [(value_of.get((g, s, device, masks)), value_of.get((g, s, "paper", masks)))
+                         for g in geometries]
+                pairs = [(a, b) for a, b in pairs if a and b and a[value] != "" and b[value] != ""]
+                if not pairs:
+                    cells.append("—")
+                    continue
+                gain, low, high = paired_gain([float(a[value]) - float(b[value]) for a, b in pairs],
+                                              [float(b[weight]) for _, b in pairs])
+                gain, low, high = (_signed(v * scale, 1 if scale == 100 else 2) for v in (gain, low, high))
+                cells.append(f"{gain} [{low}, {high}]")
+            lines.append(f"| {LABEL[device]} | {measure} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + ("\n\n(mean over the geometries where both were measured; for WER negative is better; "
+                               "[2.5, 97.5] percentiles of 2,000 resamples of the geometries)")
+
+
 TAILS = ("si_sdr_db", "si_sdr_tail_b_db", "si_sdr_tail_c_db")
 
 
@@ -217,6 +267,10 @@ def summarise(path, out: Path) -> str:
 ## WER (%), DNN masks, Whisper base
 
 {_table(rows, "dnn", "wer", "words", 100.0, "word-weighted mean, %")}{_reproduction(rows)}
+
+## Gain over the paper's pose, with 95 % bootstrap intervals
+
+{_gains(rows)}
 
 ## Reference mic on the optimised pose (DNN masks)
 
