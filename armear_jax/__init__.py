@@ -26,6 +26,8 @@ from armear_jax.beamforming import (
     output_snr as output_snr,
     select_reference as select_reference,
     mvdr_weights_per_reference as mvdr_weights_per_reference,
+    predicted_distortion as predicted_distortion,
+    REFERENCE_CRITERIA as REFERENCE_CRITERIA,
 )
 from armear_jax.covariance import (
     OnlineScmState as OnlineScmState,

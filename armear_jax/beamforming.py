@@ -18,8 +18,8 @@ import jax.numpy as jnp
 from armear_jax import _checks
 from armear_jax.numerics import diagonal_load, safe_divide, solve_hermitian_pd
 
-__all__ = ["REFERENCE_MIC", "LOADING", "mvdr_weights", "mvdr_weights_per_reference", "apply_weights", "output_snr",
-           "select_reference"]
+__all__ = ["REFERENCE_MIC", "LOADING", "REFERENCE_CRITERIA", "mvdr_weights", "mvdr_weights_per_reference",
+           "apply_weights", "output_snr", "predicted_distortion", "select_reference"]
 
 REFERENCE_MIC = 15  # mic 16 in the paper's 1-based numbering
 # Default diagonal loading of Φ_BB, relative to its mean eigenvalue. 1e-6 was too little for float32: a strong
@@ -114,11 +114,40 @@ def _quadratic_forms(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -
     return speech, noise
 
 
-def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING) -> jax.Array:
-    """Reference channel maximising the estimated output SNR (Erdogan et al. 2016).
+def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = REFERENCE_MIC,
+                         loading: float = LOADING):
+    """The Souden MVDR's target power, speech distortion and residual noise per bin, each ``[F]``.
 
-    Evaluates the MVDR for every candidate reference from the same (estimated) SCMs and
-    returns the 0-based index of the best as a scalar int array; jit-able.
+    ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target
+    ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX
+    the distortion is zero and target / noise is the narrow-band output SINR.
     """
-    speech, noise = _quadratic_forms(mvdr_weights_per_reference(phi_xx, phi_bb, loading), phi_xx, phi_bb)
-    return jnp.argmax(safe_divide(speech, noise))
+    w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
+    error = w - jax.nn.one_hot(reference, w.shape[-1], dtype=w.dtype)[None]
+    quadratic = lambda v, phi: jnp.real(jnp.einsum("fc,fcd,fd->f", jnp.conj(v), phi, v))  # noqa: E731
+    return jnp.real(phi_xx[:, reference, reference]), quadratic(error, phi_xx), quadratic(w, phi_bb)
+
+
+REFERENCE_CRITERIA = ("snr", "sdr")
+
+
+def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING,
+                     criterion: str = "snr") -> jax.Array:
+    """The reference channel that maximises an estimate of the MVDR's quality, from the same SCMs.
+
+    `criterion` "snr" (Erdogan et al. 2016): the broadband output SNR ``Σ_f wᵣᴴ Φ_XX wᵣ / Σ_f wᵣᴴ Φ_BB wᵣ``.
+    "sdr": the broadband SDR against reference r's own speech image, ``Σ_f Φ_XX[r, r] / Σ_f ((wᵣ - uᵣ)ᴴ Φ_XX
+    (wᵣ - uᵣ) + wᵣᴴ Φ_BB wᵣ)`` (`predicted_distortion` for every r at once). For a rank-1 Φ_XX the narrow-band SNR
+    is the same for every reference; a full-rank (reverberant) Φ_XX makes the distortion term tell the references
+    apart. Returns the 0-based index as a scalar int array; jit-able.
+    """
+    if criterion not in REFERENCE_CRITERIA:
+        raise ValueError(f"`criterion` must be one of {REFERENCE_CRITERIA}; got {criterion!r}.")
+    weights = mvdr_weights_per_reference(phi_xx, phi_bb, loading)  # [R, F, C]
+    speech, noise = _quadratic_forms(weights, phi_xx, phi_bb)
+    if criterion == "snr":
+        return jnp.argmax(safe_divide(speech, noise))
+    units = jnp.eye(weights.shape[0], dtype=weights.dtype)[:, None, :]  # [R, 1, C]
+    distortion, _ = _quadratic_forms(weights - units, phi_xx, phi_bb)
+    target = jnp.sum(jnp.real(jnp.diagonal(phi_xx, axis1=1, axis2=2)), axis=0)  # [R]
+    return jnp.argmax(safe_divide(target, distortion + noise))

@@ -82,7 +82,8 @@ class PipelineConfig:
       ssl_subarrays: sub-arrays whose mics localise (the paper: A and B).
       alpha: oSCM adaptation rate.
       grid_subdivisions: icosphere level of the SSL grid (4: 2,562 directions).
-      reference: 0-based MVDR reference channel (15 = mic 16) or "auto" (estimated output SNR).
+      reference: 0-based MVDR reference channel (15 = mic 16), "auto" (estimated output SNR) or "auto-sdr"
+        (estimated SDR against each reference's image; `select_reference`).
       speed_fraction: share of each joint's speed limit a move uses.
       scan_step_deg, scan_steps: the face search around the SSL azimuth.
       environment, margins: what every pose and move is checked against.
@@ -181,25 +182,31 @@ def localise(spectrum: jax.Array, masks: jax.Array, mics: jax.Array, grid: jax.A
     return SslResult(median, np.asarray(power), np.asarray(grid), np.rad2deg(np.asarray(frames)) % 360.0)
 
 
-@jax.jit
-def _mvdr(spectrum, masks, reference):
+AUTO_REFERENCES = {"auto": "snr", "auto-sdr": "sdr"}  # `reference` names -> `select_reference` criteria
+
+
+@functools.partial(jax.jit, static_argnames="criterion")
+def _mvdr(spectrum, masks, reference, criterion=None):
     phi_xx, phi_bb = masked_scms(spectrum, masks)
-    chosen = jnp.where(reference < 0, select_reference(phi_xx, phi_bb), reference)
+    chosen = reference if criterion is None else select_reference(phi_xx, phi_bb, criterion=criterion)
     return apply_weights(mvdr_weights(phi_xx, phi_bb, chosen), spectrum), chosen
 
 
 def mvdr_enhance(spectrum: jax.Array, masks: jax.Array, reference: int | str = REFERENCE_MIC,
                  length: int | None = None) -> tuple[np.ndarray, int]:
     """Mask-based Souden MVDR (per-channel masks, full-utterance SCMs): ``[C, F, T], [C, F, T] -> [N]``
-    and the reference used (0-based; ``"auto"`` picks the best by estimated output SNR)."""
+    and the reference used (0-based; ``"auto"`` picks it by estimated output SNR, ``"auto-sdr"`` by estimated SDR
+    against each reference's own image, `select_reference`)."""
     _checks.check_rank(spectrum, 3, "spectrum", "[C, F, T]")
     if masks.shape != spectrum.shape:
         raise ValueError(f"`masks` must be [C, F, T] = {tuple(spectrum.shape)}; got {tuple(masks.shape)}.")
-    if reference == "auto":
-        reference = -1
-    elif not isinstance(reference, (int, np.integer)) or not 0 <= int(reference) < spectrum.shape[0]:
-        raise ValueError(f"`reference` must be 'auto' or a channel index 0..{spectrum.shape[0] - 1}; got {reference!r}.")
-    output, chosen = _mvdr(spectrum, masks, jnp.asarray(int(reference)))
+    if isinstance(reference, str) and reference in AUTO_REFERENCES:
+        output, chosen = _mvdr(spectrum, masks, jnp.asarray(0), AUTO_REFERENCES[reference])
+    elif isinstance(reference, (int, np.integer)) and 0 <= int(reference) < spectrum.shape[0]:
+        output, chosen = _mvdr(spectrum, masks, jnp.asarray(int(reference)))
+    else:
+        raise ValueError(f"`reference` must be one of {tuple(AUTO_REFERENCES)} or a channel index "
+                         f"0..{spectrum.shape[0] - 1}; got {reference!r}.")
     return np.asarray(istft(output[None], length)[0]), int(chosen)
 
 

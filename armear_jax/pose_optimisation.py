@@ -49,7 +49,7 @@ import optax
 
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
-from armear_jax.beamforming import LOADING, REFERENCE_MIC, mvdr_weights
+from armear_jax.beamforming import REFERENCE_MIC, mvdr_weights, predicted_distortion
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
 from armear_jax.room.directivity import OMNI, Directivity
 from armear_jax.room.propagation import Shadowing, transfer_function
@@ -223,20 +223,6 @@ def _model_scms(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Arra
     white = scene.sensor.astype(dtype)[:, None, None] * jnp.eye(mics.shape[0], dtype=dtype)[None]
     phi_bb = direct + cast(late_noise[:, None, None] * gamma + white)
     return phi_xx, phi_bb
-
-
-def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = REFERENCE_MIC,
-                         loading: float = LOADING):
-    """The Souden MVDR's target power, speech distortion and residual noise per bin, each ``[F]``.
-
-    ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target
-    ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX
-    the distortion is zero and target / noise is the narrow-band output SINR.
-    """
-    w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
-    error = w - jax.nn.one_hot(reference, w.shape[-1], dtype=w.dtype)[None]
-    quadratic = lambda v, phi: jnp.real(jnp.einsum("fc,fcd,fd->f", jnp.conj(v), phi, v))  # noqa: E731
-    return jnp.real(phi_xx[:, reference, reference]), quadratic(error, phi_xx), quadratic(w, phi_bb)
 
 
 def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = False,

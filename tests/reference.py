@@ -84,6 +84,18 @@ def output_snr(w, phi_xx, phi_bb):
     return s / n
 
 
+def output_sdr(w, phi_xx, phi_bb, ref):
+    """Broadband target / (distortion + residual noise) of weights `w` against reference `ref`'s image."""
+    target = distortion = noise = 0.0
+    for i in range(len(w)):
+        error = w[i].copy()
+        error[ref] -= 1.0
+        target += phi_xx[i, ref, ref].real
+        distortion += (error.conj() @ phi_xx[i] @ error).real
+        noise += (w[i].conj() @ phi_bb[i] @ w[i]).real
+    return target / (distortion + noise)
+
+
 def si_sdr(estimate, reference):
     estimate = estimate - estimate.mean()
     reference = reference - reference.mean()

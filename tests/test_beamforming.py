@@ -51,6 +51,29 @@ def test_output_sinr_beats_every_single_mic():
     assert float(aj.output_snr(w, phi_xx, phi_bb)) > 10 * broadband_mics.max()
 
 
+def test_sdr_reference_selection_matches_loop_reference_and_names_bad_criteria(rng):
+    phi_xx, phi_bb = _random_psd(rng, rank=3), _random_psd(rng)  # full-rank speech: distortion tells mics apart
+    sdrs = [reference.output_sdr(reference.mvdr(phi_xx, phi_bb, r, aj.LOADING), phi_xx, phi_bb, r) for r in range(5)]
+    assert int(aj.select_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb), criterion="sdr")) == int(np.argmax(sdrs))
+    target, distortion, noise = aj.predicted_distortion(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 2)
+    assert float(jnp.sum(target) / jnp.sum(distortion + noise)) == pytest.approx(sdrs[2], rel=1e-6)
+    with pytest.raises(ValueError, match="`criterion` must be one of .*got 'si-sdr'"):
+        aj.select_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb), criterion="si-sdr")
+
+
+def test_sdr_reference_selection_prefers_the_mic_whose_image_the_mvdr_reproduces():
+    """Two mics hear the talker directly, the other two only through a diffuse field that no single filter can
+    reproduce: the SDR criterion picks a direct mic, even the quieter one is far ahead of the diffuse ones."""
+    f, c = 4, 4
+    d = np.array([1.0, 0.5, 0.0, 0.0], complex)
+    diffuse = np.diag([0.0, 0.0, 1.0, 1.0]).astype(complex)
+    phi_xx = np.stack([np.outer(d, d.conj()) + 0.5 * diffuse] * f)
+    phi_bb = np.stack([np.eye(c, dtype=complex) * 0.1] * f)
+    chosen = int(aj.select_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb), criterion="sdr"))
+    sdrs = [reference.output_sdr(reference.mvdr(phi_xx, phi_bb, r, aj.LOADING), phi_xx, phi_bb, r) for r in range(c)]
+    assert chosen in (0, 1) and chosen == int(np.argmax(sdrs)) and min(sdrs[:2]) > 2 * max(sdrs[2:])
+
+
 def test_reference_selection_matches_loop_reference(rng):
     phi_xx, phi_bb = _random_psd(rng, rank=2), _random_psd(rng)
     snrs = [reference.output_snr(reference.mvdr(phi_xx, phi_bb, r, aj.LOADING), phi_xx, phi_bb) for r in range(5)]

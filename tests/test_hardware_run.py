@@ -132,7 +132,7 @@ def test_real_execute_asks_for_the_typed_word(robot, camera, tmp_path, monkeypat
     (["--backend", "real", "--snr", "5"], "--snr sets up the simulated room"),
     (["--backend", "real", "--masks", "oracle"], "only the simulation has"),
     (["--backend", "real", "--yes"], "--yes confirms a move; it needs --execute"),
-    (["--reference", "17"], "--reference must be 1..16 or 'auto'"),
+    (["--reference", "17"], "--reference must be 1..16, 'auto' or 'auto-sdr'"),
     (["--speed-fraction", "0"], "--speed-fraction must be in (0, 1]"),
 ])
 def test_misused_options_are_explained(argv, message, capsys):

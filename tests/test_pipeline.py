@@ -145,5 +145,8 @@ def test_enhance_and_localise_check_their_inputs():
         P.localise(spectrum, jnp.zeros((4, 257, 20)), jnp.zeros((3, 3)))
     with pytest.raises(ValueError, match="only a simulated recording"):
         P.oracle_masker(P.Recording(np.zeros((16, 100)), np.zeros(7)), spectrum)
-    out, chosen = P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), "auto", 2400)  # silence: finite, a valid mic
-    assert out.shape == (2400,) and np.isfinite(out).all() and 0 <= chosen < 4
+    with pytest.raises(ValueError, match=r"one of \('auto', 'auto-sdr'\) or a channel index 0..3; got 'best'"):
+        P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), reference="best")
+    for auto in ("auto", "auto-sdr"):  # silence: finite, a valid mic
+        out, chosen = P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), auto, 2400)
+        assert out.shape == (2400,) and np.isfinite(out).all() and 0 <= chosen < 4

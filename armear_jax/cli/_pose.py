@@ -189,16 +189,16 @@ def masks_for(args, audio: np.ndarray, q: np.ndarray, prog: str):
 
 
 def parse_reference(text: str | None, num_mics: int = 16) -> int | str:
-    """0-based MVDR reference channel or "auto" from the 1-based ``--reference`` (None: the last mic, mic 16
+    """0-based MVDR reference channel, "auto" or "auto-sdr" from the 1-based ``--reference`` (None: the last mic, mic 16
     of the shipped layout)."""
     if text is None:
         return num_mics - 1
-    if text.strip().lower() == "auto":
-        return "auto"
+    if text.strip().lower() in ("auto", "auto-sdr"):
+        return text.strip().lower()
     try:
         mic = int(text)
     except ValueError:
         mic = None
     if mic is None or not 1 <= mic <= num_mics:
-        raise ValueError(f"--reference must be 1..{num_mics} or 'auto'; got {text!r}.")
+        raise ValueError(f"--reference must be 1..{num_mics}, 'auto' or 'auto-sdr'; got {text!r}.")
     return mic - 1

@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--masks", choices=("dnn", "oracle"), default="dnn",
                         help="the BLSTM masks (default, as deployed) or oracle IRMs (eq. 1)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
-    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, or 'auto' (default 16)")
+    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (faster)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/demo"), help="output folder")
 

@@ -34,7 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the BLSTM masks (oracle masks need the clean speech, which only `armear demo` has)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default=None,
-                        help="MVDR reference mic, 1-based, or 'auto' (default: the layout's last mic, 16 as shipped)")
+                        help="MVDR reference mic, 1-based, 'auto' (by estimated output SNR) or 'auto-sdr' (by estimated SDR "
+                             "against each mic's image; measured better, studies/reference_selection) (default: the "
+                             "layout's last mic, 16 as shipped)")
     parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
     parser.add_argument("--transcribe", action="store_true", help="transcribe the output with Whisper base")
 
@@ -71,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     out.parent.mkdir(parents=True, exist_ok=True)
     sf.write(out, enhanced, aj.SAMPLE_RATE, subtype="FLOAT")
-    how = ("auto, by estimated output SNR" if reference == "auto"
+    how = ("auto, by estimated output SNR" if reference == "auto" else "auto, by estimated SDR"
+           if reference == "auto-sdr"
            else "default: the layout's last mic" if args.reference is None else "given")
     print(f"reference mic: {chosen + 1} ({how})")
     print(f"wrote {out} ({enhanced.size / aj.SAMPLE_RATE:.2f} s, float, {aj.SAMPLE_RATE} Hz)")

@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--masks", choices=("dnn", "oracle"), default="dnn",
                         help="the BLSTM masks (default) or oracle IRMs (simulation only: they need the clean speech)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
-    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, or 'auto' (default 16)")
+    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
     parser.add_argument("--start-pose", default="stat_1",
                         help="the pose the pipeline records from first: a named pose or a pose file (default stat_1)")
     parser.add_argument("--speed-fraction", type=float, default=0.2,
@@ -300,7 +300,7 @@ def _print_plan(args, config, environment_source: str) -> None:
     print("  4. face + depth -> 3-D position -> IK listening pose (checked, >= "
           f"{config.margins.standoff:g} m from the face) -> move")
     print(f"  5. record {seconds:g} s; masks; MVDR (reference "
-          f"{'auto' if config.reference == 'auto' else f'mic {config.reference + 1}'})"
+          f"{config.reference if isinstance(config.reference, str) else f'mic {config.reference + 1}'})"
           + ("" if args.no_asr else "; Whisper base"))
     print(f"every move: planned at speed fraction <= {args.speed_fraction:g}, checked by the pipeline and again by "
           "KortexArm before it is sent; a failed check ends the run with the speech enhanced where the arm is")
