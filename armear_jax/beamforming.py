@@ -135,11 +135,12 @@ def select_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOAD
                      criterion: str = "snr") -> jax.Array:
     """The reference channel that maximises an estimate of the MVDR's quality, from the same SCMs.
 
-    `criterion` "snr" (Erdogan et al. 2016): the broadband output SNR ``Σ_f wᵣᴴ Φ_XX wᵣ / Σ_f wᵣᴴ Φ_BB wᵣ``.
-    "sdr": the broadband SDR against reference r's own speech image, ``Σ_f Φ_XX[r, r] / Σ_f ((wᵣ - uᵣ)ᴴ Φ_XX
-    (wᵣ - uᵣ) + wᵣᴴ Φ_BB wᵣ)`` (`predicted_distortion` for every r at once). For a rank-1 Φ_XX the narrow-band SNR
-    is the same for every reference; a full-rank (reverberant) Φ_XX makes the distortion term tell the references
-    apart. Returns the 0-based index as a scalar int array; jit-able.
+    `criterion` "snr" (Erdogan et al. 2016): the broadband output SNR
+    ``Σ_f wᵣᴴ Φ_XX wᵣ / Σ_f wᵣᴴ Φ_BB wᵣ``. "sdr": the broadband SDR against reference r's own speech image,
+    ``Σ_f Φ_XX[r, r] / Σ_f ((wᵣ - uᵣ)ᴴ Φ_XX (wᵣ - uᵣ) + wᵣᴴ Φ_BB wᵣ)`` (`predicted_distortion` for every r at
+    once). For a rank-1 Φ_XX the narrow-band SNR is the same for every reference; a full-rank (reverberant) Φ_XX
+    makes the distortion term tell the references apart. Returns the 0-based index as a scalar int array;
+    jit-able.
     """
     if criterion not in REFERENCE_CRITERIA:
         raise ValueError(f"`criterion` must be one of {REFERENCE_CRITERIA}; got {criterion!r}.")

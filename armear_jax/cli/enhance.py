@@ -34,9 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the BLSTM masks (oracle masks need the clean speech, which only `armear demo` has)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default=None,
-                        help="MVDR reference mic, 1-based, 'auto' (by estimated output SNR) or 'auto-sdr' (by estimated SDR "
-                             "against each mic's image; measured better, studies/reference_selection) (default: the "
-                             "layout's last mic, 16 as shipped)")
+                        help="MVDR reference mic, 1-based, 'auto' (by estimated output SNR) or 'auto-sdr' "
+                             "(by estimated SDR against each mic's image; measured better, "
+                             "studies/reference_selection) (default: the layout's last mic, 16 as shipped)")
     parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
     parser.add_argument("--transcribe", action="store_true", help="transcribe the output with Whisper base")
 
