@@ -191,9 +191,11 @@ def masks_for(args, audio: np.ndarray, q: np.ndarray, prog: str):
 def parse_reference(text: str | None, num_mics: int = 16) -> int | str:
     """0-based MVDR reference channel, "auto" or "auto-sdr" from the 1-based ``--reference`` (None: the last mic, mic 16
     of the shipped layout)."""
+    from armear_jax.pipeline import AUTO_REFERENCES
+
     if text is None:
         return num_mics - 1
-    if text.strip().lower() in ("auto", "auto-sdr"):
+    if text.strip().lower() in AUTO_REFERENCES:
         return text.strip().lower()
     try:
         mic = int(text)

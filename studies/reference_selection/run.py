@@ -8,7 +8,6 @@ estimated SDR against each reference's image ("sdr"). One CSV row per (geometry,
 
 from __future__ import annotations
 
-import csv
 import time
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from studies._store import ResultStore
 from studies.pose_optimisation import run as pose_study
+from studies.pose_optimisation.summary import load
 
 FIELDS = ["geometry", "snr_db", "distance", "noise", "seconds", "pick_snr", "pick_sdr", "best",
           "si_sdr_by_reference_db"]
@@ -33,12 +33,15 @@ def run(out: Path, poses: Path = POSES, limit: int | None = None) -> Path:
     from armear_jax import room as R
     from armear_jax import simulation as S
 
-    with open(poses, newline="") as f:
-        recorded = list(csv.DictReader(f))
+    recorded = load(poses)
     store = ResultStore(out / "results.csv", FIELDS, key_size=2)
     study = pose_study.Study(asr=False)
-    picks = jax.jit(lambda s, m: jnp.stack([aj.select_reference(*aj.masked_scms(s, m), criterion=c)
-                                            for c in ("snr", "sdr")]))
+
+    @jax.jit
+    def picks(spectrum, masks):  # [2]: the estimated-SNR and estimated-SDR picks from one pair of SCMs
+        phi_xx, phi_bb = aj.masked_scms(spectrum, masks)
+        return jnp.stack([aj.select_reference(phi_xx, phi_bb, criterion=c) for c in ("snr", "sdr")])
+
     geometries = pose_study.geometries("wide")[:limit]
     snrs = pose_study.GRIDS["wide"]["snrs"]
     started = time.perf_counter()
