@@ -68,6 +68,7 @@ from armear_jax.masks import (
 )
 from armear_jax.mask_net import (
     MASK_NET_CONFIGS as MASK_NET_CONFIGS,
+    REFERENCE_RMS as REFERENCE_RMS,
     MaskNet as MaskNet,
     MaskNetConfig as MaskNetConfig,
     StreamState as StreamState,
@@ -75,6 +76,7 @@ from armear_jax.mask_net import (
     load_mask_net as load_mask_net,
     log_magnitude as log_magnitude,
     lstm_layers as lstm_layers,
+    normalise_level as normalise_level,
     predict_masks as predict_masks,
     save_mask_net as save_mask_net,
     stream_init as stream_init,

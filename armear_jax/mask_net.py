@@ -33,13 +33,18 @@ from flax import serialization
 from jax.experimental import rnn
 
 from armear_jax import _checks
+from armear_jax.numerics import abs_sq, safe_abs
 
 __all__ = [
     "MaskNetConfig", "MASK_NET_CONFIGS", "MaskNet", "lstm_layers", "log_magnitude", "predict_masks",
-    "init_mask_net", "save_mask_net", "load_mask_net", "StreamState", "stream_init", "stream_update",
+    "normalise_level", "REFERENCE_RMS", "init_mask_net", "save_mask_net", "load_mask_net", "StreamState", "stream_init", "stream_update",
 ]
 
 LOG_FLOOR = 1e-5  # added to |Y| before the log (STFT magnitudes are unscaled: a unit sine gives about 160)
+# `predict_masks` scales each recording to this RMS (the centre of the training mixtures' levels, 0.05 ± 10 dB,
+# `training.data.mixture`), so the masks do not depend on the card's gain and LOG_FLOOR sits at a fixed level
+# below the signal.
+REFERENCE_RMS = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,16 +145,31 @@ class MaskNet(nn.Module):
 
 def log_magnitude(spectrum: jax.Array) -> jax.Array:
     """Network input ``log(|Y| + floor)`` with the same layout as `spectrum`; grad-safe at 0."""
-    from armear_jax.numerics import safe_abs
-
     return jnp.log(safe_abs(spectrum) + LOG_FLOOR)
 
 
+def normalise_level(spectrum: jax.Array, rms: float = REFERENCE_RMS) -> jax.Array:
+    """`spectrum` ``[..., F, T]`` (default STFT) scaled by one gain so its signal's RMS is `rms`.
+
+    The RMS is read off the STFT by Parseval: with the sqrt-Hann window (``Σ w² = n_fft / 2``) the mean
+    ``|Y|²`` over bins and frames is about ``n_fft / 2`` times the signal's mean square. One gain for every
+    channel keeps the level differences between microphones. Silence stays silence.
+    """
+    power = jnp.mean(abs_sq(spectrum))
+    window_energy = (spectrum.shape[-2] - 1)  # n_fft / 2 for F = n_fft / 2 + 1 bins
+    gain = jax.lax.stop_gradient(rms * jnp.sqrt(window_energy / jnp.maximum(power, jnp.finfo(power.dtype).tiny)))
+    return spectrum * gain.astype(spectrum.dtype)
+
+
 def predict_masks(config: MaskNetConfig, variables, spectrum: jax.Array) -> jax.Array:
-    """Per-channel masks ``[C, F, T]`` for a multichannel STFT ``[C, F, T]``: the C channels are one batch."""
+    """Per-channel masks ``[C, F, T]`` for a multichannel STFT ``[C, F, T]``: the C channels are one batch.
+
+    The recording is first scaled to `REFERENCE_RMS` (`normalise_level`), so the masks are the same at any
+    input level.
+    """
     _checks.check_rank(spectrum, 3, "spectrum", "[C, F, T]")
     _checks.check_complex(spectrum, "spectrum")
-    features = jnp.swapaxes(log_magnitude(spectrum), 1, 2)  # [C, T, F]
+    features = jnp.swapaxes(log_magnitude(normalise_level(spectrum)), 1, 2)  # [C, T, F]
     masks = MaskNet(config).apply(variables, features.astype(jnp.float32), train=False)
     return jnp.swapaxes(masks, 1, 2)
 

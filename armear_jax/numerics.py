@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 __all__ = [
     "abs_sq",
@@ -24,9 +25,23 @@ __all__ = [
 ]
 
 
+def _real_dtype(dtype):
+    return jnp.real(jnp.zeros((), dtype)).dtype
+
+
+def negligible(dtype) -> float:
+    """Magnitude below which a value counts as zero: ``finfo(dtype).tiny ** (1/4)`` (3.3e-10 in float32,
+    1.2e-77 in float64). Absolute, but far below any sample a converter delivers at any sensible gain, and
+    chosen so that ``1 / x²`` and ``x^-3`` (the derivatives of a division and of ``rsqrt(x²)``) stay finite."""
+    return float(np.finfo(_real_dtype(dtype)).tiny) ** 0.25
+
+
 def tiny(dtype) -> float:
-    """Smallest magnitude worth keeping for `dtype` (real or complex): ``100 * eps``."""
-    return 100.0 * float(jnp.finfo(jnp.real(jnp.zeros((), dtype)).dtype).eps)
+    """Smallest *relative* magnitude worth keeping for `dtype` (real or complex): ``100 * eps``.
+
+    Relative: multiply it by the quantity's own scale before comparing (never compare a signal with it).
+    """
+    return 100.0 * float(jnp.finfo(_real_dtype(dtype)).eps)
 
 
 def abs_sq(x: jax.Array) -> jax.Array:
@@ -53,21 +68,26 @@ def safe_norm(x: jax.Array, axis: int = -1, keepdims: bool = False) -> jax.Array
 def safe_divide(num: jax.Array, den: jax.Array, eps: float | None = None) -> jax.Array:
     """``num / den`` where ``|den| > eps``, 0 where the denominator vanishes (finite gradients).
 
-    `eps` defaults to the dtype's `tiny`.
+    `eps` defaults to `negligible` (3.3e-10 in float32), so the quotient is exact for any denominator a
+    signal of any level produces and its gradient stays finite; pass a larger `eps` only for a quantity
+    whose scale you know.
     """
-    eps = tiny(den.dtype) if eps is None else eps
+    eps = negligible(den.dtype) if eps is None else eps
     ok = abs_sq(den) > eps * eps
     quotient = num / jnp.where(ok, den, jnp.ones_like(den))
     return jnp.where(ok, quotient, jnp.zeros_like(quotient))
 
 
 def phase_normalise(x: jax.Array) -> jax.Array:
-    """PHAT weighting ``x / |x|`` for complex `x`, 0 at ``x = 0``, with bounded gradients.
+    """PHAT weighting ``x / |x|`` for complex `x`, 0 at ``x = 0``, with bounded gradients, at any level.
 
-    ``x * rsqrt(max(|x|², eps²))`` with ``eps = tiny(dtype)`` (1.2e-5 in float32): exact above
-    eps, shrinking linearly to 0 below it, so the gradient never exceeds ``1 / eps``.
+    ``x * rsqrt(max(|x|², ε²))`` with ``ε = tiny(dtype) · rms(x)``, the RMS magnitude over all of `x`
+    (1.2e-5 of it in float32; held constant under differentiation), and at least `negligible`: exact above
+    ε, shrinking linearly to 0 below it, so the gradient never exceeds ``1 / ε``. Because ε scales with `x`, ``phase_normalise(g x)``
+    equals ``phase_normalise(x)`` for every gain g. Batch with `jax.vmap` to take the RMS per example.
     """
-    floor = tiny(x.dtype) ** 2
+    power = jax.lax.stop_gradient(jnp.mean(abs_sq(x))) if x.size else jnp.zeros((), _real_dtype(x.dtype))
+    floor = jnp.maximum(tiny(x.dtype) ** 2 * power, negligible(x.dtype) ** 2)
     return x * jax.lax.rsqrt(jnp.maximum(abs_sq(x), floor)).astype(x.dtype)
 
 
@@ -76,17 +96,18 @@ def hermitian_part(a: jax.Array) -> jax.Array:
     return 0.5 * (a + jnp.conj(jnp.swapaxes(a, -1, -2)))
 
 
-def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float | None = None) -> jax.Array:
+def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float = 0.0) -> jax.Array:
     """``A + (relative * tr(A) / C + absolute) I`` on ``[..., C, C]`` matrices.
 
-    The relative term scales with the mean eigenvalue, so the loading means the same at any
-    signal level; the absolute term (default: the dtype's `tiny`) keeps an all-zero matrix
-    invertible. Both keep a PSD matrix positive definite.
+    The relative term scales with the mean eigenvalue, so the loading means the same at any signal level;
+    `absolute` (default 0) is for matrices of a known scale only. A matrix with zero trace (all zero, when
+    PSD) is loaded with the identity instead, so it stays invertible with no constant that could dominate
+    a small but genuine matrix. Both keep a PSD matrix positive definite.
     """
     c = a.shape[-1]
-    absolute = tiny(a.dtype) if absolute is None else absolute
     trace = jnp.real(jnp.trace(a, axis1=-2, axis2=-1))
-    load = (relative * trace / c + absolute).astype(a.dtype)
+    load = relative * trace / c + absolute
+    load = jnp.where(trace > np.finfo(trace.dtype).tiny, load, 1.0).astype(a.dtype)
     eye = jnp.broadcast_to(jnp.eye(c, dtype=a.dtype), a.shape)
     return a + load[..., None, None] * eye
 
@@ -94,12 +115,17 @@ def diagonal_load(a: jax.Array, relative: float = 1e-6, absolute: float | None =
 def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
     """``A^-1 B`` for Hermitian positive-definite ``A [..., C, C]`` and ``B [..., C, K]``.
 
-    Gauss-Jordan elimination, unrolled over the C pivots and vectorised over the batch, in
-    plain JAX operations: no LAPACK custom call, so it vmaps, differentiates and runs the same
-    on every backend (jax 0.10's CPU runtime can deadlock when two batched complex LAPACK
-    solves run in one jitted program). No pivoting is needed: every Schur complement of an
-    HPD matrix is HPD, so each pivot is real and positive; load the matrix (`diagonal_load`)
-    so this holds in finite precision.
+    Jacobi-equilibrated Gauss-Jordan elimination: with ``D = diag(A)^-1/2`` it solves the unit-diagonal
+    ``(D A D) Y = D B`` and returns ``X = D Y``. The equilibration makes the result independent of A's
+    absolute scale (an SCM summed over a long, loud recording and one of a short, quiet one give the same
+    weights) and, for an HPD matrix, brings the condition number within a factor C of the best diagonal
+    scaling (van der Sluis). The elimination is unrolled over the C pivots and vectorised over the batch, in
+    plain JAX operations: no LAPACK custom call, so it vmaps, differentiates and runs the same on every
+    backend (jax 0.10's CPU runtime can deadlock when two batched complex LAPACK solves run in one jitted
+    program). No pivoting is needed: every Schur complement of an HPD matrix is HPD, so each pivot is real
+    and positive; load the matrix (`diagonal_load`) so this holds in finite precision. The forward error
+    is of the order of ``C · cond(D A D) · eps`` (tests/test_metrics_numerics_grids.py checks it against
+    a float64 NumPy solve at scales 1e-8 to 1e8).
 
     Reverse mode is implicit (``B̄ = A^-T X̄``, ``Ā = -B̄ Xᵀ``: one more solve) rather than through
     the C unrolled steps, which made a gradient about 70 times the cost of the solve.
@@ -111,29 +137,40 @@ def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
 
 
 def _gauss_jordan(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Unpivoted Gauss-Jordan on ``[A | B]``: each row's update ``r_i - a_ik r_k / a_kk`` and the pivot
+    row's ``r_k / a_kk`` are computed separately, so no entry is ever rounded against a constant of
+    another scale."""
     c = a.shape[-1]
     augmented = jnp.concatenate([a, b], axis=-1)  # [..., C, C + K]
-    eye = jnp.eye(c, dtype=a.dtype)
     for k in range(c):
         pivot_row = augmented[..., k : k + 1, :] / augmented[..., k : k + 1, k : k + 1]  # [..., 1, C + K]
-        factor = augmented[..., :, k : k + 1] - jnp.broadcast_to(eye[:, k : k + 1], augmented.shape[:-1] + (1,))
-        augmented = augmented - factor * pivot_row  # zero column k off the pivot, row k becomes the pivot row
+        off_pivot = (jnp.arange(c) != k)[:, None]  # [C, 1]
+        factor = jnp.where(off_pivot, augmented[..., :, k : k + 1], jnp.zeros((), a.dtype))  # [..., C, 1]
+        augmented = jnp.where(off_pivot, augmented - factor * pivot_row, pivot_row)
     return augmented[..., :, c:]
+
+
+def _equilibrated_solve(a: jax.Array, b: jax.Array) -> jax.Array:
+    diagonal = jnp.real(jnp.diagonal(a, axis1=-2, axis2=-1))  # [..., C]
+    positive = diagonal > jnp.finfo(diagonal.dtype).tiny
+    scale = jnp.where(positive, jax.lax.rsqrt(jnp.where(positive, diagonal, 1.0)), 1.0).astype(a.dtype)  # D
+    y = _gauss_jordan(scale[..., :, None] * a * scale[..., None, :], scale[..., :, None] * b)
+    return scale[..., :, None] * y
 
 
 @jax.custom_vjp
 def _solve(a: jax.Array, b: jax.Array) -> jax.Array:
-    return _gauss_jordan(a, b)
+    return _equilibrated_solve(a, b)
 
 
 def _solve_forward(a, b):
-    x = _gauss_jordan(a, b)
+    x = _equilibrated_solve(a, b)
     return x, (a, x)
 
 
 def _solve_backward(residuals, x_bar):
     a, x = residuals  # X = A^-1 B, so dX = A^-1 (dB - dA X); JAX's cotangents transpose without conjugation
-    b_bar = _gauss_jordan(jnp.swapaxes(a, -1, -2), x_bar)  # Aᵀ = conj(A) is HPD too
+    b_bar = _equilibrated_solve(jnp.swapaxes(a, -1, -2), x_bar)  # Aᵀ = conj(A) is HPD too
     return -b_bar @ jnp.swapaxes(x, -1, -2), b_bar
 
 

@@ -17,8 +17,7 @@ import numpy as np
 
 from benchmarks.bench_core import machine, timed
 
-URDF = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference", "gen3",
-                    "GEN3-7DOF-VISION_ARM_URDF_V12.urdf")
+URDF = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "gen3", "GEN3-7DOF-VISION_ARM_URDF_V12.urdf")
 
 
 def main() -> None:
@@ -58,7 +57,7 @@ def main() -> None:
         q_torch = torch.as_tensor(qs, dtype=torch.float32)
         _, t_pk = timed(lambda: chain.forward_kinematics(q_torch), 5)
         rows.append(("pytorch-kinematics on the official URDF (batched)", t_pk, 0.0))
-    except (ImportError, FileNotFoundError) as error:
+    except ImportError as error:
         print(f"  pytorch-kinematics skipped: {error}")
     base = rows[0][1]
     print("\n| forward kinematics, 256 poses | time | vs ours (chain) | compile |\n|---|---|---|---|")

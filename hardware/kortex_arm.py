@@ -1,4 +1,4 @@
-"""`KortexArm`: the real Gen3 behind the pipeline's `ArmBackend` (gen3.md §5).
+"""`KortexArm`: the real Gen3 behind the pipeline's `ArmBackend` (docs/gen3.md §5).
 
 Kinova's `kortex_api` is not on PyPI (see hardware/README.md); it is imported only when a
 connection is made, or injected as a `KortexApi` bundle (the tests use an in-process fake).
@@ -42,12 +42,12 @@ __all__ = ["DEFAULT_IP", "TCP_PORT", "Credentials", "load_credentials", "KortexA
            "KortexSettings", "KortexArm", "KortexError", "KortexConnectionError", "UnsafeMotionError",
            "MotionAborted", "MotionTimeout", "MotionFailed", "MotionInterrupted", "wrap_angle"]
 
-DEFAULT_IP = "192.168.1.10"  # gen3.md §5: the factory address
+DEFAULT_IP = "192.168.1.10"  # docs/gen3.md §5: the factory address
 TCP_PORT = 10000  # configuration / high-level API port
 USER_ENV, PASSWORD_ENV, CONFIG_ENV = "ARMEAR_KORTEX_USER", "ARMEAR_KORTEX_PASSWORD", "ARMEAR_KORTEX_CONFIG"
 DEFAULT_CONFIG = Path("~/.config/armear/kortex.json")
 NUM_JOINTS = 7
-ACTION_END, ACTION_ABORT = 1, 2  # Base_pb2.ActionEvent (gen3.md §5), used when the module lacks the names
+ACTION_END, ACTION_ABORT = 1, 2  # Base_pb2.ActionEvent (docs/gen3.md §5), used when the module lacks the names
 JOINT_CONSTRAINT_DURATION, JOINT_CONSTRAINT_SPEED = 1, 2
 SINGLE_LEVEL_SERVOING = 2
 
@@ -183,7 +183,7 @@ def load_kortex_api() -> KortexApi:
         vision = dict(DeviceManagerClient=DeviceManagerClient, VisionConfigClient=VisionConfigClient,
                       DeviceConfig_pb2=DeviceConfig_pb2, VisionConfig_pb2=VisionConfig_pb2)
     except ImportError:
-        log.info("kortex_api has no VisionConfig stubs; vision intrinsics fall back to the gen3.md defaults")
+        log.info("kortex_api has no VisionConfig stubs; vision intrinsics fall back to the docs/gen3.md defaults")
     return KortexApi(TCPTransport, RouterClient, RouterClientSendOptions, SessionManager, Session_pb2, Base_pb2,
                      BaseClient, **vision)
 

@@ -1,11 +1,11 @@
-"""The Gen3 vision module's RTSP streams through OpenCV (gen3.md §4), the pipeline's `CameraBackend`.
+"""The Gen3 vision module's RTSP streams through OpenCV (docs/gen3.md §4), the pipeline's `CameraBackend`.
 
 Colour: ``rtsp://IP/color`` (H.264), read with OpenCV's FFmpeg backend (or a GStreamer pipeline).
 Depth: ``rtsp://IP/depth``, Z16 ("16 bits LSB transferred as grayscale") in a GStreamer RTP payload
 (``rtpgstdepay``), so it needs an OpenCV built with GStreamer (``cv2.getBuildInformation()``
 "GStreamer: YES"; the pip wheels have only FFmpeg); raw units × the depth-units option (default
 0.001 m) give metres, 0 = no data. Intrinsics come from ``VisionConfig.GetIntrinsicParameters``
-when an arm connection is given, else the gen3.md defaults (`armear_jax.vision.COLOR` / `DEPTH`
+when an arm connection is given, else the docs/gen3.md §4 defaults (`armear_jax.vision.COLOR` / `DEPTH`
 for 640 x 480 / 480 x 270, the other ros_kortex_vision defaults by frame size).
 
 `capture(q, frames)` returns a `vision.Capture` whose camera poses come from *our* forward
@@ -26,11 +26,11 @@ __all__ = ["RESOLUTIONS", "DEFAULT_INTRINSICS", "color_url", "depth_url", "color
 
 log = logging.getLogger("hardware.vision")
 
-# VisionConfig Resolution enum -> (width, height) (gen3.md §4)
+# VisionConfig Resolution enum -> (width, height) (docs/gen3.md §4)
 RESOLUTIONS = {1: (320, 240), 2: (424, 240), 3: (480, 270), 4: (640, 480), 5: (1280, 720), 6: (1920, 1080)}
 SENSOR_COLOR, SENSOR_DEPTH, OPTION_DEPTH_UNITS = 1, 2, 29
 
-# ros_kortex_vision default_*_calib_WxH.ini (gen3.md §4); the 1920/1280 cy values look like placeholders.
+# ros_kortex_vision default_*_calib_WxH.ini (docs/gen3.md §4); the 1920/1280 cy values look like placeholders.
 DEFAULT_INTRINSICS = {
     ("color", 640, 480): COLOR,
     ("depth", 480, 270): DEPTH,
@@ -71,7 +71,7 @@ def depth_pipeline(ip: str, latency_ms: int = 30) -> str:
 
 
 def default_intrinsics(sensor: str, width: int, height: int) -> Intrinsics:
-    """The gen3.md default intrinsics of `sensor` ("color"/"depth") at W x H; ValueError if none is known."""
+    """The docs/gen3.md §4 default intrinsics of `sensor` ("color"/"depth") at W x H; ValueError if none is known."""
     key = (sensor, int(width), int(height))
     if key not in DEFAULT_INTRINSICS:
         known = ", ".join(f"{w}x{h}" for s, w, h in DEFAULT_INTRINSICS if s == sensor)
@@ -106,7 +106,7 @@ def read_intrinsics(api, router) -> tuple[Intrinsics, Intrinsics, float]:
     option = pb.OptionIdentifier()
     option.sensor, option.option = pb.SENSOR_DEPTH, getattr(pb, "OPTION_DEPTH_UNITS", OPTION_DEPTH_UNITS)
     units = float(config.GetOptionValue(option, ids[0]).value)
-    if not 1e-4 <= units <= 1e-2:  # gen3.md: the option's range is 0.0001-0.0100 m per unit
+    if not 1e-4 <= units <= 1e-2:  # docs/gen3.md §4: the option's range is 0.0001-0.0100 m per unit
         raise ValueError(f"depth units {units} m are outside the documented 0.0001-0.01 m.")
     return out[0], out[1], units
 
@@ -143,7 +143,7 @@ class VisionStreams:
         try:
             color, depth, units = read_intrinsics(arm.api, arm.router)
         except Exception as error:  # fall back, but say so
-            log.warning("VisionConfig intrinsics unavailable (%s: %s); using the gen3.md defaults",
+            log.warning("VisionConfig intrinsics unavailable (%s: %s); using the docs/gen3.md defaults",
                         type(error).__name__, error)
             return
         self.color, self.depth = self.color or color, self.depth or depth

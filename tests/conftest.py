@@ -13,8 +13,6 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
-SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared")
-
 
 @pytest.fixture
 def rng():

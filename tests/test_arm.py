@@ -8,11 +8,9 @@ import numpy as np
 import pytest
 
 from armear_jax import arm as A
-from tests.conftest import SHARED
 
-REFERENCE = os.path.join(SHARED, "reference", "gen3")
-needs_reference = pytest.mark.skipif(not os.path.isdir(REFERENCE),
-                                     reason="../shared/reference/gen3 (official URDF, Menagerie model) is absent")
+# The official URDF and the Menagerie model, shipped unchanged with their licences (tests/data/gen3/README.md).
+REFERENCE = os.path.join(os.path.dirname(__file__), "data", "gen3")
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +60,7 @@ def _menagerie_without_meshes() -> str:
     """The Menagerie MJCF with its mesh assets and mesh geoms removed (the STL files are not shipped)."""
     import xml.etree.ElementTree as ET
 
-    root = ET.parse(os.path.join(REFERENCE, "menagerie_kinova_gen3_gen3.xml")).getroot()
+    root = ET.parse(os.path.join(REFERENCE, "menagerie_kinova_gen3", "gen3.xml")).getroot()
     for asset in root.findall("asset"):
         root.remove(asset)
     for parent in root.iter():
@@ -71,7 +69,6 @@ def _menagerie_without_meshes() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-@needs_reference
 def test_matches_menagerie_model_for_200_configurations(arm64):
     menagerie = mujoco.MjModel.from_xml_string(_menagerie_without_meshes())
     data = mujoco.MjData(menagerie)
@@ -91,10 +88,9 @@ def test_matches_menagerie_model_for_200_configurations(arm64):
                                    data.cam_xmat[cam].reshape(3, 3), atol=1e-4)
 
 
-@needs_reference
 def test_matches_official_urdf_through_pytorch_kinematics(arm64):
-    pk = pytest.importorskip("pytorch_kinematics")
-    torch = pytest.importorskip("torch")
+    import pytorch_kinematics as pk  # in the test extra: missing means a broken install, not a skip
+    import torch
     with open(os.path.join(REFERENCE, "GEN3-7DOF-VISION_ARM_URDF_V12.urdf"), "rb") as f:
         urdf = pk.build_chain_from_urdf(f.read()).to(dtype=torch.float64)
     assert urdf.get_joint_parameter_names() == [f"joint_{k}" for k in range(1, 8)]

@@ -35,7 +35,7 @@ def test_transcribes_the_embedded_test_speech(transcriber):
     items = D.embedded_speech("test")[:8]
     hypotheses = [transcriber.transcribe(u.load()) for u in items]
     per_segment, mean = word_error_rate([u.text for u in items], hypotheses)
-    assert mean < 0.35, list(zip(hypotheses, [u.text for u in items]))  # TTS voices: about 5-20 % (assets.md)
+    assert mean < 0.35, list(zip(hypotheses, [u.text for u in items]))  # TTS voices: about 5-20 % (docs/assets.md)
     with pytest.raises(ValueError, match="mono"):
         transcriber.transcribe(np.zeros((2, 16000), np.float32))
 

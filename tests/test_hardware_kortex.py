@@ -137,7 +137,7 @@ def test_kinova_fk_and_ik_next_to_ours(monkeypatch, credentials_env, model):
         np.testing.assert_allclose(robot.fk_input, [0, 15, 180, 230, 0, 55, 90], atol=1e-9)
         np.testing.assert_allclose(position, [0.4567, 0.0013, 0.4337])
         np.testing.assert_allclose(rotation, kortex_euler_to_rotation([90, 0, 90]))
-        ours_p, ours_r = arm.forward_kinematics(home)  # gen3.md: Home's end effector at the same place
+        ours_p, ours_r = arm.forward_kinematics(home)  # docs/gen3.md §3: Home's end effector at the same place
         discrepancy = arm.fk_discrepancy(home)
         q = arm.kinova_inverse_kinematics(position, rotation, home)
     np.testing.assert_allclose(ours_p, position, atol=1e-3)

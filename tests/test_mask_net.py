@@ -92,3 +92,53 @@ def test_save_and_load_round_trip_and_the_shipped_weights(tmp_path):
     assert config.hidden == 256 and config.bidirectional
     size = sum(np.asarray(x).nbytes for x in jax.tree_util.tree_leaves(shipped))
     assert size < 20 * 2**20
+
+
+@pytest.fixture(scope="module")
+def held_out_mixtures():
+    """8 single-channel 3 s mixtures the shipped masker never saw: test-split texts, noise realisations at seeds
+    outside the training (0-7) and validation (100, 101) seeds, rooms from another RIR seed; SNR -5 to 5 dB."""
+    from armear_jax import room as R
+    from training import data as TD
+
+    segment = 3 * 16000
+    speech, speech_lengths = TD._pad_rows(TD.load_speech(None, "test"), segment)
+    noises = [R.industrial_noise(kind, 6 * 16000, seed) for kind in R.NOISE_TYPES for seed in (400, 401)]
+    noise, noise_lengths = TD._pad_rows(noises, segment)
+    rirs = TD.simulate_rirs(seed=9_001, count=4)
+    banks = TD.Banks(*(jnp.asarray(x) for x in (speech, speech_lengths, noise, noise_lengths)), jnp.asarray(rirs))
+    keys = jax.random.split(jax.random.PRNGKey(5), 8)
+    return jax.vmap(lambda k: TD.mixture(banks, k, segment, (-5.0, 5.0), (0.0, 0.0), 1.0))(keys)  # 2 x [8, N]
+
+
+def test_shipped_masks_beat_a_constant_mask_on_held_out_mixtures(held_out_mixtures):
+    """The shipped `small` masker against the constant mask 0.5 (whose masked output is the mixture): at least
+    4 dB more SI-SDR on average (its validation card says +8.45 dB) and half the constant mask's MSE to the IRM."""
+    from armear_jax import istft, si_sdr, stft
+    from armear_jax.masks import ideal_ratio_mask
+
+    x, b = held_out_mixtures
+    config, variables = M.load_mask_net()
+    spec_x, spec_b = stft(x), stft(b)
+    spec_y = spec_x + spec_b
+    masks = jax.jit(M.predict_masks, static_argnums=0)(config, variables, spec_y)  # the 8 mixtures as 8 channels
+    irm = ideal_ratio_mask(spec_x, spec_b)
+    gain = jax.vmap(si_sdr)(istft(masks.astype(spec_y.dtype) * spec_y, x.shape[-1]), x) - jax.vmap(si_sdr)(x + b, x)
+    assert float(jnp.mean(gain)) > 4.0, np.asarray(gain)
+    assert float(jnp.mean((masks - irm) ** 2)) < 0.5 * float(jnp.mean((0.5 - irm) ** 2))
+
+
+def test_shipped_masks_do_not_depend_on_the_input_level(held_out_mixtures):
+    """A card's gain is the user's choice: masks for the recording scaled by 1e-4 ... 1e4 agree within 1e-4
+    (float32 rounding of the gain moves log|Y| by about 1e-7; through two BLSTM layers the masks move by about
+    2e-7 here; without the level normalisation they move by up to 0.02 at a gain of 1: the bound is 1e-4)."""
+    from armear_jax import stft
+
+    x, b = held_out_mixtures
+    config, variables = M.load_mask_net()
+    spec_y = stft(x[:2] + b[:2])
+    predict = jax.jit(M.predict_masks, static_argnums=0)
+    base = predict(config, variables, spec_y)
+    for gain in (1e-4, 1e-2, 1e2, 1e4):
+        scaled = predict(config, variables, spec_y * jnp.complex64(gain))
+        assert float(jnp.max(jnp.abs(scaled - base))) < 1e-4, gain

@@ -1,6 +1,6 @@
 """Our own MuJoCo model of the Kinova Gen3 7-DoF with the vision module.
 
-Written from the facts in ``shared/docs/gen3.md`` (official URDF V12 kinematics, Kortex hard
+Written from the facts in ``docs/gen3.md`` (official URDF V12 kinematics, Kortex hard
 limits, link masses and centres of mass), not copied from the URDF or MuJoCo Menagerie; the
 tests check it against both. Every revolute axis is the child frame's z. Joint origins are
 ``Trans(xyz) * Rx(r)`` with r in {π, ±π/2} (the URDF rounds these to 3.1416 and 1.5708).
@@ -10,7 +10,7 @@ tool), ``camera_color_frame`` and ``camera_depth_frame`` (optical frames: x righ
 forward). The MuJoCo camera ``wrist_color`` looks along -z with y up, so its frame is the
 colour frame turned by diag(1, -1, -1). Collision geometry is one capsule per link, sized like
 the real actuators; inertias are those of solid cylinders of the capsule size (the URDF's
-tensors are not in the facts sheet; kinematics do not depend on them).
+tensors are not in docs/gen3.md; kinematics do not depend on them).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class Link:
     radius: float
 
 
-# gen3.md §1: origins, Kortex hard limits for joints 2/4/6 (128.9°, 147.8°, 120.3°), URDF velocities.
+# docs/gen3.md §1: origins, Kortex hard limits for joints 2/4/6 (128.9°, 147.8°, 120.3°), URDF velocities.
 JOINTS = (
     Joint("joint_1", "base_link", "shoulder_link", (0.0, 0.0, 0.15643), PI, None, 1.3963),
     Joint("joint_2", "shoulder_link", "half_arm_1_link", (0.0, 0.005375, -0.12838), PI / 2, math.radians(128.9), 1.3963),
@@ -58,7 +58,7 @@ JOINTS = (
     Joint("joint_7", "spherical_wrist_2_link", "bracelet_link", (0.0, -0.10593, -0.00017505), -PI / 2, None, 1.2218),
 )
 
-# gen3.md §1 link inertials (V12 vision URDF); capsules run from each link origin toward its child joint.
+# docs/gen3.md §1 link inertials (V12 vision URDF); capsules run from each link origin toward its child joint.
 LINKS = (
     Link("base_link", 1.697, (-0.000648, -0.000166, 0.084487), (0.0, 0.0, 0.13), 0.055),
     Link("shoulder_link", 1.3773, (-2.3e-05, -0.010364, -0.07336), (0.0, 0.005375, -0.12838), 0.05),
@@ -76,7 +76,7 @@ END_EFFECTOR = (0.0, 0.0, -0.061525)  # in bracelet_link, rotated Rx(π)
 COLOR_IN_EE = (0.0, 0.05639, -0.00305)  # camera_color_frame in end_effector_link, rotated Rz(π)
 DEPTH_IN_EE = (0.0275, 0.066, -0.00305)
 
-# gen3.md §4 default intrinsics (ros_kortex_vision): fx, fy, cx, cy, width, height.
+# docs/gen3.md §4 default intrinsics (ros_kortex_vision): fx, fy, cx, cy, width, height.
 COLOR_INTRINSICS_640 = (653.68229, 651.855994, 311.753415, 232.400954, 640, 480)
 DEPTH_INTRINSICS_480 = (360.01333, 360.013366699, 243.87228, 137.9218444, 480, 270)
 
@@ -185,7 +185,7 @@ def gen3_mjcf(body_extras: dict[str, list[str]] | None = None, world_extras: lis
 </mujoco>"""
 
 
-# gen3.md §3: SRDF / Menagerie named poses, degrees.
+# docs/gen3.md §3: SRDF / Menagerie named poses, degrees.
 NAMED_POSES_DEG = {
     "home": (0.0, 15.0, 180.0, -130.0, 0.0, 55.0, 90.0),
     "retract": (0.0, -20.0, 180.0, -146.0, 0.0, -50.0, 90.0),

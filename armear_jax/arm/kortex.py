@@ -1,4 +1,4 @@
-"""Unit conversions for the Kortex API edge (gen3.md §5).
+"""Unit conversions for the Kortex API edge (docs/gen3.md §5).
 
 Kortex speaks degrees: measured joint angles in [0, 360), commands in any range, and poses as
 x, y, z in metres with theta_x/y/z in degrees, x-y-z *extrinsic* Tait-Bryan angles, i.e.

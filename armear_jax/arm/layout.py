@@ -1,8 +1,8 @@
 """Microphone layouts: which link each mic rides on, its offset and port axis in that frame.
 
 A layout file is JSON: ``{"description": ..., "mics": [{"link": NAME, "offset": [x, y, z],
-"axis": [x, y, z] (optional)}, ...]}`` with offsets in metres in the link frame (gen3.md §1
-frames). Mics are listed in order: mic 1 first (the paper's numbering), so sub-array A is
+"axis": [x, y, z] (optional)}, ...]}`` with offsets in metres in the link frame (docs/gen3.md
+§1 frames). Mics are listed in order: mic 1 first (the paper's numbering), so sub-array A is
 entries 1–4 and the reference mic 16 is the last of 16.
 """
 

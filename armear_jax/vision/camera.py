@@ -1,8 +1,8 @@
 """The simulated wrist RGB-D camera and the face's 3-D position in the base frame.
 
 `SimulatedCamera` renders the Gen3 vision module from MuJoCo (headless: ``MUJOCO_GL=egl``): colour
-640 x 480 from ``wrist_color`` and depth 480 x 270 from ``wrist_depth``, each at the gen3.md
-intrinsics, depth as metric distance along the optical axis with a noise model (σ growing with
+640 x 480 from ``wrist_color`` and depth 480 x 270 from ``wrist_depth``, each at the docs/gen3.md
+§4 intrinsics, depth as metric distance along the optical axis with a noise model (σ growing with
 z², dropouts reported as 0). `face_position` turns a detection and several depth frames into
 the face centre in the base frame: depth pixels are back-projected in the depth camera's
 optical frame, moved into the colour frame (the depth→colour transform), those that land in

@@ -154,7 +154,7 @@ class Enhancer:
     """Batched mask-based MVDR of 16-mic mixtures from their speech and noise images ``[B, C, N]``.
 
     Per mask kind ("oracle", "dnn") it returns, for the references R' (every mic, or only mic 16):
-    the outputs ``[B, R', N]``, their SI-SDR against the speech image at the reference (conventions.md) and
+    the outputs ``[B, R', N]``, their SI-SDR against the speech image at the reference (docs/conventions.md) and
     their SI-SDR against the beamformed speech image ``w^H X`` (residual noise and artefacts only: the
     filter's own distortion of the reverberant speech is not counted), each ``[B, R']``, and the reference
     the estimated output SNR picks (`select_reference`, 0-based) ``[B]``.
