@@ -1,4 +1,4 @@
-"""16SoundsUSB capture (gen3.md §6) through `sounddevice` (PortAudio), imported lazily.
+"""16SoundsUSB capture (docs/gen3.md §6) through `sounddevice` (PortAudio), imported lazily.
 
 The card streams 16 synchronized channels (UAC2, 8-96 kHz, default 48 kHz) as 24-bit samples in
 32-bit frames. `Recorder` finds it by name substring, captures ``int32`` (or ``float32``) frames
@@ -338,9 +338,11 @@ def _jsonable(value):
 
 
 def pose_metadata(q) -> dict:
-    """The sidecar's pose entry for joint angles `q` ``[7]`` rad."""
-    q = np.asarray(q, float)
-    return {"q_rad": q.tolist(), "q_deg": np.rad2deg(q).tolist()}
+    """The sidecar's pose entry for joint angles `q` ``[7]`` rad: the pose-file object ``{"q_deg", "q_rad"}``
+    (`armear_jax.arm.pose_json`; `armear_jax.arm.pose_from_json` reads it back)."""
+    from armear_jax.arm.poses import pose_json
+
+    return pose_json(q)
 
 
 class RealMicrophones:

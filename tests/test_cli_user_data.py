@@ -106,11 +106,15 @@ def test_pose_parser_forms_and_errors(tmp_path):
     np.testing.assert_allclose(parse_pose(" 0, 15, 180, -130, 0, 55, 90 "), home, atol=1e-12)
     (tmp_path / "rad.json").write_text(json.dumps({"q_rad": home.tolist()}))
     np.testing.assert_allclose(parse_pose(str(tmp_path / "rad.json")), home)
-    cases = {
-        "both.json": ({"q_deg": [0] * 7, "q_rad": [0] * 7}, "has both \"q_deg\" and \"q_rad\"; expected exactly one"),
+    (tmp_path / "both.json").write_text(json.dumps({"q_deg": np.rad2deg(home).tolist(), "q_rad": home.tolist()}))
+    np.testing.assert_allclose(parse_pose(str(tmp_path / "both.json")), home)  # the format optimise-pose writes
+    cases = {  # the pose-file reader is `armear_jax.arm.poses` (tests/test_pose_files.py); these pass through
+        "clash.json": ({"q_deg": [0] * 7, "q_rad": [0.1] + [0] * 6},
+                       "q_deg and q_rad disagree by 5.730 deg at joint 1"),
         "short.json": ({"q_deg": [0] * 6}, "\"q_deg\" has 6 numbers; expected 7"),
-        "other.json": ({"angles": [0] * 7}, "has keys 'angles'; expected exactly one of \"q_deg\""),
-        "text.json": ({"q_deg": "0,15"}, "\"q_deg\" must be a list of 7 numbers; got '0,15'"),
+        "other.json": ({"angles": [0] * 7}, "has keys \"angles\" but no \"q_deg\""),
+        "text.json": ({"q_deg": "0,15"}, "\"q_deg\" must be a list of 7 numbers; got \"0,15\""),
+        "limits.json": ({"q_deg": [0, 200, 180, -130, 0, 55, 90]}, "joint 2 at 200.0 deg is outside its limits"),
     }
     for name, (data, message) in cases.items():
         (tmp_path / name).write_text(json.dumps(data))

@@ -93,7 +93,7 @@ def test_abort_during_execute_is_reported(robot, tmp_path, capsys):
 
 @pytest.mark.parametrize("content, message", [
     ({"q": [0] * 7}, 'must be a JSON object with "q_deg"'),
-    ({"q_deg": [0] * 6}, "'q_deg' must be 7 finite numbers"),
+    ({"q_deg": [0] * 6}, '"q_deg" has 6 numbers; expected 7 finite numbers'),
     ({"q_deg": [0] * 7, "q_rad": [0.1] + [0] * 6}, "q_deg and q_rad disagree by 5.730 deg at joint 1"),
 ])
 def test_bad_pose_files_are_explained(tmp_path, capsys, content, message):

@@ -114,6 +114,18 @@ def test_optimised_pose_is_safe_and_at_least_as_good_as_the_paper_pose(setting):
         O.optimise_pose(model, scene, environment, np.zeros((2, 6)))
 
 
+def test_the_optimiser_improves_a_deliberately_bad_start(setting):
+    """From the retracted pose (the array folded onto the base: 21.3 dB, where the paper's pose scores 25.5) the
+    predicted SINR must rise by more than 3 dB (120 steps reach 26.3 dB): an optimiser that does not move (zero
+    gradient, a start that is always kept) fails this."""
+    world, scene, model, environment = setting
+    bad = A.named_pose("retract")
+    start = float(jax.jit(lambda q: O.score_pose(model, q, scene))(jnp.asarray(bad, jnp.float32)))
+    result = O.optimise_pose(model, scene, environment, bad[None], config=O.OptimiseConfig(starts=1, steps=120))
+    assert result.q is not None and A.check_pose(model, result.q, environment).ok
+    assert result.score > start + 3.0, (start, result.score)
+
+
 def test_a_new_talker_position_does_not_recompile_the_optimiser():
     model = A.build_arm()
     sizes = []
@@ -288,8 +300,12 @@ def test_rendered_objective_refines_a_pose_and_keeps_the_best_safe_iterate(setti
                              config=config)
     assert result.q is not None and A.check_pose(model, result.q, environment).ok
     start = float(jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))(jnp.asarray(paper.q, jnp.float32)))
-    assert result.trace[0, 0] == pytest.approx(start, abs=1e-3)
-    assert result.score >= start - 1e-3  # the start itself is feasible, so it is never lost
+    # The same SI-SDR compiled into the optimiser's loop and alone: XLA fuses the two differently, so float32
+    # rounding differs. The MVDR residual here is about -18 dB of the target, so a relative change d in the
+    # output moves the SI-SDR by about 8.7 d / 10^(-18/20) dB; d up to a few 1e-4 (the loaded solve's cond
+    # times eps) gives up to about 0.03 dB: the bound is 0.05 dB, far below any real change of pose.
+    assert result.trace[0, 0] == pytest.approx(start, abs=0.05)
+    assert result.score >= start - 0.05  # the start itself is feasible, so it is never lost
     with pytest.raises(TypeError, match="RenderedObjective"):
         O.optimise_pose(model, scene, environment, paper.q[None], config=config)
 

@@ -27,9 +27,12 @@ from armear_jax.arm.listening import listening_target as listening_target
 from armear_jax.arm.layout import MicLayout as MicLayout
 from armear_jax.arm.layout import default_layout as default_layout
 from armear_jax.arm.layout import load_layout as load_layout
+from armear_jax.arm.poses import POSE_TOLERANCE_DEG as POSE_TOLERANCE_DEG
 from armear_jax.arm.poses import load_pose_file as load_pose_file
 from armear_jax.arm.poses import named_pose as named_pose
 from armear_jax.arm.poses import named_poses as named_poses
+from armear_jax.arm.poses import pose_from_json as pose_from_json
+from armear_jax.arm.poses import pose_json as pose_json
 from armear_jax.arm.poses import pose_reason as pose_reason
 from armear_jax.arm.poses import save_pose_file as save_pose_file
 from armear_jax.arm.safety import Environment as Environment

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+from armear_jax._mjx import mjx
 
 from armear_jax import _checks
 from armear_jax.arm.gen3 import JOINTS, LINKS, gen3_mjcf

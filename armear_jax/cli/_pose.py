@@ -1,5 +1,7 @@
-"""Shared input parsing of `armear enhance` and `armear localize`: the pose a recording was made at,
-the mic layout and the multichannel recording itself; and the BLSTM masks both compute from it.
+"""Shared input parsing of `armear enhance` and `armear localize`: the pose a recording was made at
+(`parse_pose`, also behind `armear show-pose --pose` and `hardware.cli.resolve_pose`; pose files are read
+by `armear_jax.arm.poses`, the one reader), the mic layout and the multichannel recording itself; and the
+BLSTM masks both compute from it.
 
 Every function raises `ValueError` with a message that names what came and what was expected;
 the subcommands print it and exit with status 2 (as `armear show-pose` does).
@@ -7,7 +9,6 @@ the subcommands print it and exit with status 2 (as `armear show-pose` does).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -18,7 +19,8 @@ __all__ = ["POSE_HELP", "describe_input", "format_q", "load_layout_arg", "load_r
 
 POSE_HELP = ("the joint angles the recording was made at: a named pose (home, retract, vertical, stat_1..3, "
              "face_detection), seven comma-separated angles in degrees (e.g. --pose=0,15,180,-130,0,55,90; use '=' "
-             "when the first angle is negative), or a JSON file with \"q_deg\" (or \"q_rad\"): 7 numbers")
+             "when the first angle is negative), or a pose file: JSON {\"q_deg\": [7 angles in degrees]}, "
+             "optionally with \"q_rad\" (which must agree), as `armear optimise-pose` writes")
 
 _EXPECTED = ("expected a named pose ({names}), seven comma-separated joint angles in degrees "
              "(e.g. 0,15,180,-130,0,55,90), or a JSON pose file with \"q_deg\" (7 numbers)")
@@ -50,48 +52,15 @@ def _check_limits(q: np.ndarray, source: str) -> np.ndarray:
     return q
 
 
-def _from_numbers(values, source: str, unit: str) -> np.ndarray:
-    if not isinstance(values, (list, tuple)) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        raise ValueError(f"pose {source}: \"q_{unit}\" must be a list of 7 numbers; got {values!r}.")
-    q = np.asarray(values, float)
-    if q.shape != (7,):
-        raise ValueError(f"pose {source}: \"q_{unit}\" has {q.size} numbers; expected 7 joint angles (joints 1-7).")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"pose {source}: \"q_{unit}\" holds non-finite values {q.tolist()}; expected 7 finite numbers.")
-    return _check_limits(np.deg2rad(q) if unit == "deg" else q, source)
-
-
-def _from_file(path: Path) -> np.ndarray:
-    source = str(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"pose file {source} does not exist; {_EXPECTED.format(names=_names())}.") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"pose file {source} is not valid JSON ({error}); expected an object like "
-                         "{\"q_deg\": [0, 15, 180, -130, 0, 55, 90]}.") from None
-    if not isinstance(data, dict):  # a user-input error like the others: the CLI turns ValueError into exit 2
-        raise ValueError(  # noqa: TRY004
-            f"pose file {source} holds a {type(data).__name__}; expected an object like "
-            "{\"q_deg\": [0, 15, 180, -130, 0, 55, 90]}.")
-    keys = [k for k in ("q_deg", "q_rad") if k in data]
-    if len(keys) != 1:
-        got = "both \"q_deg\" and \"q_rad\"" if len(keys) == 2 else ("keys " + ", ".join(map(repr, data)) if data
-                                                                     else "an empty object")
-        raise ValueError(f"pose file {source} has {got}; expected exactly one of \"q_deg\" (7 angles in degrees) "
-                         "or \"q_rad\" (7 in radians).")
-    return _from_numbers(data[keys[0]], source, keys[0][2:])
-
-
 def parse_pose(text: str) -> np.ndarray:
-    """Joint angles ``[7]`` (radians) from a named pose, ``"a1,...,a7"`` in degrees, or a JSON file."""
-    from armear_jax.arm.poses import named_pose
+    """Joint angles ``[7]`` (radians) from a named pose, ``"a1,...,a7"`` in degrees, or a pose file
+    (`armear_jax.arm.poses.load_pose_file`, the one format), checked against the joint limits."""
+    from armear_jax.arm.poses import load_pose_file, named_pose
 
     text = str(text).strip()
     path = Path(text)
     if text.lower().endswith(".json") or (path.suffix and path.is_file()):
-        return _from_file(path)
+        return _check_limits(load_pose_file(path), f"file {str(path)!r}")
     if "," in text or _looks_numeric(text):
         parts = [p.strip() for p in text.split(",")]
         bad = [p for p in parts if not _looks_numeric(p)]

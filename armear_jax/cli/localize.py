@@ -3,7 +3,8 @@
 The paper's SSL (BLSTM masks, whitened SRP-PHAT on online SCMs, median azimuth over frames) on the
 chosen sub-arrays, with the mic positions of the arm at the pose the recording was made at. Prints
 the median azimuth (degrees, robot base frame: 0 = +x, counter-clockwise seen from above) and writes
-``DIR/srp_map.png`` and ``DIR/localize.json``.
+``DIR/srp_map.png`` and ``DIR/localize.json`` (its ``"pose"`` is a pose-file object, ``{"q_deg", "q_rad",
+"given"}``: `armear_jax.arm.poses` reads it).
 """
 
 from __future__ import annotations
@@ -106,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
     import armear_jax as aj
     from armear_jax import pipeline as P
     from armear_jax.arm.kinematics import build_arm, mic_positions
+    from armear_jax.arm.poses import pose_json
     from armear_jax.stft import HOP
 
     result = masks_for(args, audio, q, PROG)
@@ -125,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         "azimuth_deg": ssl.azimuth_deg,
         "frame_azimuths_deg": [float(a) for a in ssl.frame_azimuths_deg],
         "frame_seconds": HOP / aj.SAMPLE_RATE,
-        "pose": {"given": args.pose, "q_deg": np.rad2deg(q).round(4).tolist(), "q_rad": np.asarray(q).tolist()},
+        "pose": {**pose_json(q), "given": args.pose},  # the pose-file format: `armear_jax.arm.load_pose_file` reads it
         "subarrays": names,
         "mics": [int(c) + 1 for c in channels],
         "alpha": float(args.alpha),

@@ -4,8 +4,9 @@ gradient ascent through MJX kinematics and the room model; safe or nothing. ``--
 the paper's pose and the proxy's pose N steps further on the rendered objective (`rendered_si_sdr`: 1 s of
 a shipped training sentence, the mean over ``--realisations`` late-reverberation draws) and keeps the best.
 
-Writes a pose file (``{"q_deg", "q_rad", "score_db", ...}``) that `armear deploy` accepts, and a
-picture of the optimisation traces next to it.
+Writes a pose file (``{"q_deg", "q_rad", "score_db", "talker_face_m", ...}``, the one format of
+`armear_jax.arm.poses`) that `armear deploy`, `score-pose`, `enhance --pose`, `localize --pose` and
+`show-pose --pose` read, and a picture of the optimisation traces next to it.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realisations", type=int, default=2, metavar="R",
                         help="late-reverberation realisations the rendered SI-SDR averages (default 2)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("armear_out/pose.json"), help="pose file to write")
+    parser.add_argument("--out", type=Path, default=Path("armear_out/pose.json"),
+                        help='pose file to write (JSON {"q_deg", "q_rad", ...}; default armear_out/pose.json)')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -14,7 +14,9 @@ PROG = "armear score-pose"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("pose", type=Path, help="a pose file (JSON with q_deg), e.g. from armear optimise-pose")
+    parser.add_argument("pose", type=Path,
+                        help='a pose file: JSON {"q_deg": [7 angles in degrees]}, optionally with "q_rad" (which must '
+                             "agree), e.g. from armear optimise-pose")
     add_scene_arguments(parser)
 
 
@@ -28,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"{PROG}: {error}")
         return 2
+    print(f"{args.pose}: joint angles {np.rad2deg(q).round(2).tolist()} deg", flush=True)
     rows = {str(args.pose): q}
     plan = paper_pose(model, world.face, environment)
     if plan.q is not None:

@@ -11,7 +11,10 @@ import numpy as np
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--pose", default="home", help="a named pose (home, retract, vertical, stat_1..3, face_detection)")
+    group.add_argument("--pose", default="home",
+                       help="a named pose (home, retract, vertical, stat_1..3, face_detection; default home), seven "
+                            "comma-separated angles in degrees, or a pose file (JSON with \"q_deg\", e.g. from "
+                            "armear optimise-pose)")
     group.add_argument("--q", type=float, nargs=7, metavar="DEG", help="seven joint angles in degrees")
     parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/pose"), help="output folder")
@@ -39,17 +42,21 @@ def run(args: argparse.Namespace) -> int:
 
     from armear_jax.arm.kinematics import build_arm, forward_kinematics
     from armear_jax.arm.layout import load_layout
-    from armear_jax.arm.poses import named_pose
+    from armear_jax.arm.poses import named_poses
     from armear_jax.arm.safety import check_pose
     from armear_jax.arm.scene import scene_xml
+    from armear_jax.cli._pose import format_q, parse_pose
 
     try:
-        q = np.deg2rad(np.asarray(args.q, float)) if args.q is not None else named_pose(args.pose)
+        q = np.deg2rad(np.asarray(args.q, float)) if args.q is not None else parse_pose(args.pose)
         layout = load_layout(args.layout) if args.layout is not None else None
     except ValueError as error:
         print(f"armear show-pose: {error}")
         return 2
-    label = args.pose if args.q is None else "q = " + ", ".join(f"{v:g}" for v in args.q) + " deg"
+    if args.q is not None:
+        label = "q = " + ", ".join(f"{v:g}" for v in args.q) + " deg"
+    else:
+        label = args.pose if args.pose in named_poses() else f"{Path(args.pose).name} (q = {format_q(q)} deg)"
     arm = build_arm(layout, world_extras=scene_xml())
     frames = forward_kinematics(arm, jnp.asarray(q, jnp.float32))
     mics = np.asarray(frames.mic_positions)

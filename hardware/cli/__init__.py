@@ -21,14 +21,12 @@ IP_ENV = "ARMEAR_KORTEX_IP"
 
 
 def resolve_pose(text: str) -> np.ndarray:
-    """A named pose (home, retract, ...) or a pose-file path -> ``[7]`` rad."""
-    from armear_jax.arm.poses import load_pose_file, named_pose, named_poses
+    """A named pose (home, retract, ...), seven comma-separated angles in degrees, or a pose file -> ``[7]`` rad,
+    within the joint limits: the same parser as ``armear enhance --pose`` (`armear_jax.cli._pose.parse_pose`,
+    pose files read by `armear_jax.arm.load_pose_file`)."""
+    from armear_jax.cli._pose import parse_pose
 
-    if text in named_poses():
-        return named_pose(text)
-    if Path(text).suffix == ".json" or Path(text).exists():
-        return load_pose_file(text)
-    return named_pose(text)  # raises, listing the names
+    return parse_pose(text)
 
 
 def add_connection_arguments(parser: argparse.ArgumentParser) -> None:

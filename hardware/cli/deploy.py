@@ -20,13 +20,17 @@ CONFIRM_WORD = "MOVE"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("pose", type=Path, help='goal pose JSON: {"q_deg": [7 numbers]} (optional "q_rad")')
+    parser.add_argument("pose", type=Path,
+                        help='goal pose file: JSON {"q_deg": [7 angles in degrees]}, optionally with "q_rad" (which '
+                             'must agree) and "talker_face_m" (the stand-off is kept from it), as `armear '
+                             'optimise-pose` writes')
     parser.add_argument("--execute", action="store_true", help="really move the arm (default: dry run)")
     parser.add_argument("--yes", action="store_true", help=f"skip the typed {CONFIRM_WORD} confirmation")
     parser.add_argument("--speed-fraction", type=float, default=0.2,
                         help="share of each joint's speed limit (default 0.2; also the cap on the executed move)")
     parser.add_argument("--start", default=None,
-                        help="offline dry run from this named pose or pose file instead of the arm's angles")
+                        help="offline dry run from this pose instead of the arm's angles: a named pose, 7 "
+                             "comma-separated angles in degrees (--start=0,15,...) or a pose file")
     parser.add_argument("--clear-faults", action="store_true", help="send ClearFaults before moving (--execute)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/deploy"), help="folder for plan.png, plan.json")
     add_connection_arguments(parser)

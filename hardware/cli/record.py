@@ -13,7 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("armear_out/record/take.wav"),
                         help="16-channel .wav (32-bit float; FLAC cannot hold 16 channels); sidecar: same name .json")
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--pose", default=None, help="the arm's pose for the sidecar: a named pose or a pose file")
+    group.add_argument("--pose", default=None,
+                       help="the arm's pose for the sidecar: a named pose, 7 comma-separated angles in degrees "
+                            "(--pose=0,15,...) or a pose file (JSON with \"q_deg\")")
     group.add_argument("--from-arm", action="store_true", help="read the pose from the arm (connects, sends nothing)")
     add_recorder_arguments(parser)
     add_connection_arguments(parser)

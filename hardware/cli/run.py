@@ -49,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
     parser.add_argument("--start-pose", default="stat_1",
-                        help="the pose the pipeline records from first: a named pose or a pose file (default stat_1)")
+                        help="the pose the pipeline records from first: a named pose, 7 comma-separated angles in "
+                             "degrees or a pose file (JSON with \"q_deg\"; default stat_1)")
     parser.add_argument("--speed-fraction", type=float, default=0.2,
                         help="share of each joint's speed limit a move uses (default 0.2; the real arm's cap too)")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper")
