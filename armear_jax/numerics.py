@@ -119,16 +119,17 @@ def solve_hermitian_pd(a: jax.Array, b: jax.Array) -> jax.Array:
     ``(D A D) Y = D B`` and returns ``X = D Y``. The equilibration makes the result independent of A's
     absolute scale (an SCM summed over a long, loud recording and one of a short, quiet one give the same
     weights) and, for an HPD matrix, brings the condition number within a factor C of the best diagonal
-    scaling (van der Sluis). The elimination is unrolled over the C pivots and vectorised over the batch, in
+    scaling (van der Sluis). The elimination loops over the C pivots (`lax.fori_loop`: one compiled step, so
+    programs that solve many systems compile in seconds) and is vectorised over the batch, in
     plain JAX operations: no LAPACK custom call, so it vmaps, differentiates and runs the same on every
     backend (jax 0.10's CPU runtime can deadlock when two batched complex LAPACK solves run in one jitted
     program). No pivoting is needed: every Schur complement of an HPD matrix is HPD, so each pivot is real
     and positive; load the matrix (`diagonal_load`) so this holds in finite precision. The forward error
-    is of the order of ``C · cond(D A D) · eps`` (tests/test_metrics_numerics_grids.py checks it against
+    is of the order of ``C · cond(D A D) · eps`` (tests/test_invariance.py checks it against
     a float64 NumPy solve at scales 1e-8 to 1e8).
 
     Reverse mode is implicit (``B̄ = A^-T X̄``, ``Ā = -B̄ Xᵀ``: one more solve) rather than through
-    the C unrolled steps, which made a gradient about 70 times the cost of the solve.
+    the C elimination steps, which made a gradient about 70 times the cost of the solve.
     Forward mode (`jax.jvp`) is not defined.
     """
     if a.shape[-1] != a.shape[-2] or a.shape[:-1] != b.shape[:-1]:
@@ -141,12 +142,17 @@ def _gauss_jordan(a: jax.Array, b: jax.Array) -> jax.Array:
     row's ``r_k / a_kk`` are computed separately, so no entry is ever rounded against a constant of
     another scale."""
     c = a.shape[-1]
-    augmented = jnp.concatenate([a, b], axis=-1)  # [..., C, C + K]
-    for k in range(c):
-        pivot_row = augmented[..., k : k + 1, :] / augmented[..., k : k + 1, k : k + 1]  # [..., 1, C + K]
-        off_pivot = (jnp.arange(c) != k)[:, None]  # [C, 1]
-        factor = jnp.where(off_pivot, augmented[..., :, k : k + 1], jnp.zeros((), a.dtype))  # [..., C, 1]
-        augmented = jnp.where(off_pivot, augmented - factor * pivot_row, pivot_row)
+    rows = jnp.arange(c)[:, None]  # [C, 1]
+
+    def eliminate(k, augmented):  # [..., C, C + K]
+        pivot_row = jax.lax.dynamic_slice_in_dim(augmented, k, 1, axis=-2)  # [..., 1, C + K]
+        pivot_row = pivot_row / jax.lax.dynamic_slice_in_dim(pivot_row, k, 1, axis=-1)
+        off_pivot = rows != k  # [C, 1]
+        column = jax.lax.dynamic_slice_in_dim(augmented, k, 1, axis=-1)  # [..., C, 1]
+        factor = jnp.where(off_pivot, column, jnp.zeros((), a.dtype))
+        return jnp.where(off_pivot, augmented - factor * pivot_row, pivot_row)
+
+    augmented = jax.lax.fori_loop(0, c, eliminate, jnp.concatenate([a, b], axis=-1))
     return augmented[..., :, c:]
 
 

@@ -72,7 +72,7 @@ def mvdr(phi_xx, phi_bb, ref, loading):
     f, c, _ = phi_xx.shape
     w = np.zeros((f, c), complex)
     for i in range(f):
-        load = loading * np.trace(phi_bb[i]).real / c + 100 * np.finfo(float).eps
+        load = loading * np.trace(phi_bb[i]).real / c  # relative only: the loading means the same at any level
         num = np.linalg.solve(phi_bb[i] + load * np.eye(c), phi_xx[i])
         w[i] = num[:, ref] / np.trace(num)
     return w

@@ -24,16 +24,19 @@ def test_help_lists_subcommands():
 
 
 def test_demo_runs_the_whole_system_and_writes_a_report(tmp_path):
-    result = _armear("demo", "--seed", "2", "--snr", "5", "--out", str(tmp_path), timeout=600)
+    result = _armear("demo", "--seed", "2", "--snr", "0", "--out", str(tmp_path), timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
     for stage in ["record at the start pose", "SSL", "turn, look for the face", "IK: listening pose",
                   "move to the listening pose", "masks and MVDR at the listening pose", "ASR"]:
         assert stage in result.stdout  # progress, stage by stage
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "ok"
-    assert summary["doa"]["error_deg"] < 15.0 and summary["face"]["error_m"] < 0.05
+    assert summary["doa"]["error_deg"] < 5.0 and summary["face"]["error_m"] < 0.05  # SSL measured 1.0 deg off
     si = summary["si_sdr_db"]
-    assert si["mvdr_final"] > si["mic16_start"] + 1.0
+    # the beamformer itself, at one pose at a time (moving alone gains about 3 dB here): measured +5.3 dB at the
+    # listening pose and +5 dB at the start; an MVDR that passes mic 16 through gains 0
+    assert si["mvdr_final"] > si["mic16_listening"] + 2.0 and si["mvdr_start"] > si["mic16_start"] + 2.0, si
+    assert si["mic16_listening"] > si["mic16_start"]  # the arm moved the end-effector group towards the face
     for key in ["mic16_start", "mic16_listening", "mvdr_final"]:
         assert 0.0 <= summary["asr"][key]["wer"] <= 1.0 and isinstance(summary["asr"][key]["text"], str)
     assert summary["asr"]["mvdr_final"]["wer"] <= summary["asr"]["mic16_start"]["wer"]

@@ -10,36 +10,15 @@ import pytest
 import soundfile as sf
 from scipy.signal import resample_poly
 
-TALKER_DOA = 60.0
+from tests.conftest import USER_TALKER_DOA as TALKER_DOA
+
+pytestmark = pytest.mark.xdist_group("user_data")  # shares the session fixtures with one worker
 
 
 def _armear(*args, **kwargs):
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
     return subprocess.run([sys.executable, "-m", "armear_jax.cli", *map(str, args)], check=False, capture_output=True,
                           text=True, env=env, timeout=300, **kwargs)
-
-
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory):
-    """A 16-channel scene rendered once: talker at 60 deg, drill noise at 250 deg, the arm at Stat. 1.
-
-    0 dB on sub-array A: at 10 dB mic 16 already reads ~11 dB SI-SDR, above what the MVDR reaches on this
-    2.2 s, RT60 0.4 s clip even with oracle masks (~7.4 dB), so "enhancement improves" needs a noisy input.
-    """
-    from armear_jax import arm, datasets
-    from armear_jax import simulation as S
-
-    speech = datasets.embedded_speech("test")[0].load()
-    world = S.make_world(talker_doa=TALKER_DOA, noise_doa=250.0, noise_kind="drill", snr_db=0.0, seed=0)
-    mics = S.SimulatedMicrophones(world.scene, speech)
-    rec = mics.record(arm.named_pose("stat_1"))
-    root = tmp_path_factory.mktemp("user_data")
-    audio = np.asarray(rec.audio, np.float32)
-    sf.write(root / "in16.wav", audio.T, 16000, subtype="FLOAT")
-    sf.write(root / "in48.wav", resample_poly(audio, 3, 1, axis=-1).astype(np.float32).T, 48000, subtype="FLOAT")
-    sf.write(root / "stereo.wav", audio[:2].T, 16000, subtype="FLOAT")
-    (root / "pose.json").write_text(json.dumps({"q_deg": [0, 15, 180, -130, 0, 55, 90]}))
-    return root, audio, np.asarray(rec.speech, np.float32)
 
 
 def test_localize_finds_the_talker(recording, tmp_path):

@@ -35,8 +35,10 @@ def test_masks_shapes_range_and_channels_as_one_batch():
     masks = jax.jit(M.predict_masks, static_argnums=0)(config, variables, spectrum)
     assert masks.shape == (16, 257, 30) and masks.dtype == jnp.float32
     assert float(masks.min()) > 0.0 and float(masks.max()) < 1.0
-    one = M.predict_masks(config, variables, spectrum[3:4])
-    np.testing.assert_allclose(masks[3], one[0], atol=1e-5)  # eval mode: channels do not interact
+    # eval mode: channels interact only through the one level gain `normalise_level` applies to all of them
+    features = jnp.swapaxes(M.log_magnitude(M.normalise_level(spectrum)), 1, 2)
+    one = M.MaskNet(config).apply(variables, features[3:4])
+    np.testing.assert_allclose(masks[3], jnp.swapaxes(one[0], 0, 1), atol=1e-5)
     silent = M.predict_masks(config, variables, jnp.zeros((2, 257, 5), jnp.complex64))
     assert np.all(np.isfinite(silent))
     with pytest.raises(ValueError, match=r"\[C, F, T\]"):

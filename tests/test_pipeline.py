@@ -43,16 +43,16 @@ def _run(world, speech, detector, masker, config=None, **backend):
 
 @pytest.fixture(scope="module")
 def small_room_run(speech, detector, masker):
-    world = S.make_world(talker_doa=130.0, noise_doa=20.0, noise_kind="engine", snr_db=10.0, seed=3,
+    world = S.make_world(talker_doa=130.0, noise_doa=20.0, noise_kind="engine", snr_db=0.0, seed=3,
                          size=(4.0, 4.5, 2.75), rt60=0.3)
     return (world, *_run(world, speech, detector, masker))
 
 
-def test_the_whole_pipeline_at_10_db_in_a_small_room(small_room_run):
+def test_the_whole_pipeline_at_0_db_in_a_small_room(small_room_run):
     world, result, arm, model = small_room_run
     assert result.status == "ok", result.message
     truth = P.talker_azimuth_deg(world.scene.talker.position)
-    assert abs((result.ssl.azimuth_deg - truth + 180) % 360 - 180) < 15.0
+    assert abs((result.ssl.azimuth_deg - truth + 180) % 360 - 180) < 5.0  # measured 1.6 deg
     assert np.linalg.norm(result.face - np.asarray(world.face)) < 0.05
     environment = dataclasses.replace(world.environment, talker=world.face)
     assert A.check_pose(model, result.second.q, environment).ok
@@ -63,7 +63,11 @@ def test_the_whole_pipeline_at_10_db_in_a_small_room(small_room_run):
     start = float(aj.si_sdr(result.first.audio[ref], result.first.speech[ref]))
     listening = float(aj.si_sdr(result.second.audio[ref], result.second.speech[ref]))
     enhanced = float(aj.si_sdr(result.enhanced, result.second.speech[ref]))
-    assert enhanced > start + 1.0 and listening > start, (start, listening, enhanced)
+    # moving helps (measured 1.1 -> 4.8 dB at mic 16) and the MVDR helps at the same pose (4.8 -> 10.8 dB); an
+    # MVDR that passes mic 16 through, or a masker that gives up, fails the second margin. (At 10 dB input the
+    # MVDR sits below mic 16 at the listening pose here, 12.7 against 14.9 dB: the reference is the reverberant
+    # image, which a 32 ms STFT cannot reproduce, so that level cannot show the beamformer at work.)
+    assert listening > start + 1.0 and enhanced > listening + 2.0, (start, listening, enhanced)
     # the end-effector group is closer to the face than at the start
     d_start = np.linalg.norm(np.asarray(A.mic_positions(model, jnp.asarray(result.first.q, jnp.float32)))[12:]
                              - np.asarray(world.face), axis=1).mean()

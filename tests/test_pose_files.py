@@ -14,10 +14,11 @@ import sys
 import numpy as np
 import pytest
 
-from armear_jax.arm import poses
-from tests.test_cli_user_data import recording  # noqa: F401  (the 16-channel recording fixture, reused)
+pytestmark = pytest.mark.xdist_group("user_data")  # shares the session fixtures with one worker
 
-SCENE = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
+from armear_jax.arm import poses
+from tests.conftest import OPTIMISE_SCENE as SCENE
+
 ENV = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
 
 
@@ -111,20 +112,16 @@ def test_every_pose_argument_reads_files_with_the_one_reader(tmp_path):
 # -------------------------------------------------------------- `armear optimise-pose` -> every reader
 
 
-@pytest.fixture(scope="session")
-def optimised(tmp_path_factory):
-    """One `armear optimise-pose` run with the cheapest settings (1 start, 1 step: the paper's pose, kept):
-    the pose file it wrote, its contents and its joint angles ``[7]`` rad as written in "q_deg"."""
-    out = tmp_path_factory.mktemp("optimised") / "pose.json"
-    run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *SCENE, "--starts", "1",
-                          "--steps", "1", "--out", str(out)], capture_output=True, text=True, env=ENV, timeout=600)
-    assert run.returncode == 0, run.stdout + run.stderr
-    written = json.loads(out.read_text())
+@pytest.fixture(scope="module")
+def optimised(optimised_pose):
+    """The shared `armear optimise-pose` run (tests/conftest.py): the pose file it wrote, its contents and its
+    joint angles ``[7]`` rad as written in "q_deg"."""
+    _, out, written = optimised_pose
     assert {"q_deg", "q_rad", "talker_face_m"} <= set(written)  # both keys: what the readers used to refuse
     return out, written, np.deg2rad(written["q_deg"])
 
 
-def test_enhance_localize_score_and_show_pose_read_the_optimised_pose(optimised, recording, tmp_path):  # noqa: F811
+def test_enhance_localize_score_and_show_pose_read_the_optimised_pose(optimised, recording, tmp_path):
     """The four commands' real argument parsing and `run`, in one interpreter (saves three JAX start-ups and
     the mask network's compilation); each reports the pose it read."""
     from armear_jax.cli._pose import format_q
@@ -156,6 +153,8 @@ def test_enhance_localize_score_and_show_pose_read_the_optimised_pose(optimised,
     row = next(line for line in outputs["score-pose"].splitlines() if line.startswith(f"| {path} |"))
     assert float(row.split("|")[2].split()[0]) == pytest.approx(written["score_db"], abs=0.011), row  # same angles
     assert row.endswith("| OK |"), row
+    score = outputs["score-pose"]  # the comparison table: the paper's pose and the static arrays on both proxies
+    assert "paper's IK pose" in score and "stat_3" in score and "distortion-aware" in score
     assert f"pose pose.json (q = {format_q(q)} deg): end effector at" in outputs["show-pose"], outputs["show-pose"]
 
 

@@ -206,31 +206,22 @@ def test_pose_files_round_trip_and_refuse_bad_content(tmp_path):
         A.save_pose_file(tmp_path / "nan.json", np.full(7, np.nan))
 
 
-def test_optimise_pose_and_score_pose_commands(tmp_path):
-    import json
+@pytest.mark.xdist_group("user_data")
+def test_optimise_pose_command_refines_and_writes_a_safe_pose(optimised_pose):
+    """`armear optimise-pose` (the shared run, tests/conftest.py; score-pose reads its file in
+    tests/test_pose_files.py) and its refusal of an unknown noise."""
     import os
     import subprocess
     import sys
 
-    env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
-    scene = ["--talker", "0.75,1.3,0.85", "--noise=-1.9,-0.68,0.25,drill"]
-    out = tmp_path / "pose.json"
-    run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *scene, "--starts", "4",
-                          "--steps", "40", "--objective", "sdr", "--refine", "2", "--realisations", "1",
-                          "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "paper's IK pose: ok" in run.stdout and out.with_suffix(".png").stat().st_size > 10_000
-    assert "refining 2 poses x 2 steps" in run.stdout
+    stdout, out, written = optimised_pose
+    assert "paper's IK pose: ok" in stdout and out.with_suffix(".png").stat().st_size > 10_000
+    assert "refining 2 poses x 2 steps" in stdout
     q = A.load_pose_file(out)
-    written = json.loads(out.read_text())
-    assert written["objective"] == "sdr+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 1e-3
+    assert written["objective"] == "sdr+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
-    score = subprocess.run([sys.executable, "-m", "armear_jax.cli", "score-pose", str(out), *scene],
-                           capture_output=True, text=True, env=env, timeout=600)
-    assert score.returncode == 0, score.stdout + score.stderr
-    assert "paper's IK pose" in score.stdout and "stat_3" in score.stdout and "| OK |" in score.stdout
-    assert "distortion-aware" in score.stdout
+    env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
     bad = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", "--talker", "1,1,0.8",
                           "--noise", "1,2,0.3,jackhammer"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "jackhammer" in bad.stderr

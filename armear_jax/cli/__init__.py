@@ -37,8 +37,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+COMPILATION_CACHE = os.path.join(os.path.expanduser("~"), ".cache", "armear_jax", "jax-compilation")
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo: headless rendering
+    # XLA's compiled programs persist between runs (the second `armear demo` skips most compilation); JAX keys
+    # each entry on the program, its version and flags. Set JAX_COMPILATION_CACHE_DIR to move it, "" to disable.
+    import jax
+
+    if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+        jax.config.update("jax_compilation_cache_dir", COMPILATION_CACHE)
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -159,9 +159,13 @@ def device_geometry(device, dtype=jnp.float32) -> tuple[jax.Array, dict]:
     raise TypeError(f"`device` must be an ArmDevice, FixedArray or ShotgunMic; got {type(device).__name__}.")
 
 
+@functools.partial(jax.jit, static_argnames=("rir_length", "order", "tail", "source_pattern", "mic_pattern"))
 def render_images(room: Room, source: jax.Array, mics: jax.Array, signal: jax.Array, key: jax.Array,
                   rir_length: int, order: int = 6, tail: bool = True, **patterns) -> jax.Array:
-    """Image ``[C, N]`` of `signal` ``[N]`` from `source` ``[3]`` at `mics` ``[C, 3]``: pure JAX, vmap over sources."""
+    """Image ``[C, N]`` of `signal` ``[N]`` from `source` ``[3]`` at `mics` ``[C, 3]``: pure JAX, vmap over sources.
+
+    Jitted (the lengths, order and directivity patterns static): eagerly, the image method's few hundred small
+    operations each compiled on first use, which took about 20 s per new scene."""
     rirs = room_impulse_response(room, source, mics, rir_length, order, tail=tail, key=key, **patterns)
     return convolve(signal, rirs)
 
