@@ -128,7 +128,10 @@ def test_vmap_float32_and_float64():
     qs = jnp.asarray(_random_q(np.random.default_rng(4), 5), jnp.float32)
     batched = jax.jit(jax.vmap(lambda q: A.forward_kinematics(arm32, q).mic_positions))(qs)
     assert batched.shape == (5, 16, 3) and batched.dtype == jnp.float32
-    np.testing.assert_allclose(batched[3], A.mic_positions(arm32, qs[3]), atol=1e-6)
+    # Two float32 programs (jitted vmap, eager): each is within 1.4e-7 m of float64 over 200 poses, and the chain's
+    # ~10 3x3 products bound the rounding by about 10 x 3 x 6e-8 x 1.2 m = 2e-6 m; the bound is 10 µm, while a
+    # wrong batch axis, joint or mic offset moves a mic by millimetres or more.
+    np.testing.assert_allclose(batched[3], A.mic_positions(arm32, qs[3]), atol=1e-5)
     with pytest.raises(ValueError, match=r"\[7\]"):
         A.forward_kinematics(arm32, jnp.zeros(6))
 

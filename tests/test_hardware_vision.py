@@ -70,7 +70,9 @@ def test_capture_with_default_intrinsics_and_fk_poses(model):
     f = forward_kinematics(model, jnp.asarray(q, jnp.float32))
     for got, want in [(capture.color_position, f.color_position), (capture.color_rotation, f.color_rotation),
                       (capture.depth_position, f.depth_position), (capture.depth_rotation, f.depth_rotation)]:
-        np.testing.assert_allclose(got, np.asarray(want), atol=1e-6)
+        # the capture's jitted FK against the eager one in float32: as in tests/test_arm.py, the chain's rounding
+        # is up to ~2e-6 (m, or of a unit rotation entry); 1e-5 still catches a wrong camera site or pose (mm)
+        np.testing.assert_allclose(got, np.asarray(want), atol=1e-5)
     color, depth = cv2.captures
     assert (color.source, color.api) == ("rtsp://10.0.0.7/color", cv2.CAP_FFMPEG)
     assert depth.source.startswith("rtspsrc location=rtsp://10.0.0.7/depth") and "rtpgstdepay" in depth.source

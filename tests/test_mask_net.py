@@ -20,7 +20,10 @@ def test_scan_lstm_matches_the_reference_implementation(bidirectional):
     ref, _, _ = rnn.lstm_ref(x, zeros, zeros, w_ih, w_hh, b_ih, b_hh, jnp.full((3,), 17, jnp.int32), 257, 12, 2,
                              0.0, bidirectional)
     assert ours.shape == (3, 17, 12 * config.directions)
-    np.testing.assert_allclose(ours, ref, atol=2e-6)
+    # Two float32 programs: the gate pre-activations are 257-term dot products with Σ|w x| up to 36, so two
+    # summation orders differ by up to about √257 · 6e-8 · 36 ≈ 3.5e-5 (the gates' slopes are <= 1; measured
+    # 1.4e-7); the bound is 5e-5, while a missing bias, a transposed W_hh or swapped gates move it by > 0.2.
+    np.testing.assert_allclose(ours, ref, atol=5e-5)
     bf16 = M.lstm_layers(weights, x, M.MaskNetConfig(hidden=12, bidirectional=bidirectional,
                                                      compute_dtype="bfloat16"))
     np.testing.assert_allclose(bf16, ref, atol=3e-2)

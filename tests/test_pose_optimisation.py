@@ -69,8 +69,9 @@ def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_on
     _, scene, model, _ = setting
     mics = A.forward_kinematics(model, jnp.asarray(A.named_pose("stat_1"), jnp.float32)).mic_positions
     phi_xx, phi_bb = (np.asarray(p, complex) for p in O._model_scms(scene, mics))
-    assert np.allclose(phi_xx, np.conj(np.swapaxes(phi_xx, 1, 2))) and np.allclose(phi_bb, np.conj(np.swapaxes(
-        phi_bb, 1, 2)))
+    for phi in (phi_xx, phi_bb):  # float32 sums of a few products: Hermitian to a few 6e-8 of the largest entry
+        # (np.allclose's absolute 1e-8 is 1e-3 of these 1e-5 entries); a lost conjugate is off by the entries
+        assert np.allclose(phi, np.conj(np.swapaxes(phi, 1, 2)), rtol=0, atol=1e-6 * np.abs(phi).max())
     got = [np.asarray(v) for v in O.predicted_distortion(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 15)]
     want = reference.mvdr_distortion(phi_xx, phi_bb, 15, 1e-4)
     for g, w in zip(got, want, strict=True):
@@ -218,6 +219,10 @@ def test_optimise_pose_command_refines_and_writes_a_safe_pose(optimised_pose):
     assert "paper's IK pose: ok" in stdout and out.with_suffix(".png").stat().st_size > 10_000
     assert "refining 2 poses x 2 steps" in stdout
     q = A.load_pose_file(out)
+    # score_db is the refinement's best safe iterate (the paper's pose is one of its starts), paper_pose_score_db
+    # the paper pose's rendered SI-SDR compiled alone: at its ~8.7 dB a relative change d of the MVDR output moves
+    # it by about 8.7 d · 10^(8.7/20) ≈ 24 d dB, ≲ 0.01 dB for d up to a few 1e-4 (the loaded solve's cond times
+    # eps): the bound is 0.05 dB, as in the refinement test below; losing the start costs more.
     assert written["objective"] == "sdr+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
@@ -272,8 +277,14 @@ def test_rendered_objective_with_the_renderers_tail_seed_is_the_rendered_metric(
     assert abs(second - got) > 1e-3  # another realisation of the tail, another score
     both = O.rendered_objective(world_scene, pose, speech, seconds=1.0, order=2, seed=world_scene.seed,
                                 realisations=2)  # the noise gain from the first realisation, as for `objective`
-    second_same_gain = float(score(jnp.asarray(q, jnp.float32), dataclasses.replace(other, noises=both.noises)))
-    assert float(score(jnp.asarray(q, jnp.float32), both)) == pytest.approx((got + second_same_gain) / 2, abs=1e-3)
+    np.testing.assert_allclose(both.noises, objective.noises, rtol=1e-6)  # `other`'s own gain is 3 % off
+    # The mean over the realisations, inside one compiled program (R = 2): each realisation's score is the same
+    # float32 operations on its own key, so only the mean rounds (~5e-7 dB at 7 dB): the bound is 1e-5 dB. Across
+    # programs (R = 1 against R = 2) these scores differ by up to 4e-4 dB, as much as the 0.004 dB by which a
+    # repeated key would move the mean, so comparing with `got` could not have told that mistake apart.
+    twice = [float(score(jnp.asarray(q, jnp.float32), dataclasses.replace(both, keys=jnp.stack([k, k]))))
+             for k in both.keys]
+    assert float(score(jnp.asarray(q, jnp.float32), both)) == pytest.approx(sum(twice) / 2, abs=1e-5)
     with pytest.raises(ValueError, match="realisations"):
         O.rendered_objective(world_scene, pose, speech, seconds=1.0, realisations=0)
 
@@ -306,6 +317,8 @@ def test_body_shadowing_is_optional_and_differentiable(setting):
     q = jnp.asarray(A.named_pose("home"), jnp.float32)
     plain = float(jax.jit(lambda q: O.score_pose(model, q, scene))(q))  # jitted: eager dispatch took a minute
     shadowed = float(jax.jit(lambda q: O.score_pose(model, q, scene, shadowing=True))(q))
-    assert np.isfinite(shadowed) and shadowed != plain
+    # two programs: != would pass on rounding alone (~1e-5 dB for this proxy, float32 against float64); the
+    # links' shadow costs 0.35 dB at home
+    assert np.isfinite(shadowed) and abs(shadowed - plain) > 0.05
     grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene, shadowing=True)))(q)
     assert np.all(np.isfinite(np.asarray(grad)))

@@ -195,8 +195,14 @@ def test_batched_rendering_with_vmap_matches_one_by_one():
     keys = jax.random.split(jax.random.PRNGKey(0), 3)
     one = functools.partial(R.render_images, rir_length=2000, order=2, tail=True)
     batched = jax.jit(jax.vmap(one, in_axes=(None, 0, None, 0, 0)))(room, sources, mics, signals, keys)
+    # Two float32 programs round each image's delay (d·fs/c samples) differently, by about d · 47 · 6e-8; with
+    # the image's 1/d gain that is 2.8e-6 per image whatever d, times the drill's slope (up to ~4 per sample at
+    # RMS 1): up to ~1e-5 per image, ~6e-5 over the 25 images at random signs (measured 1e-6 to 2e-5 at a 4.4
+    # peak, as XLA fuses). The bound is 5e-5 of the peak; a source, signal or tail key crossed between batch
+    # entries moves samples by O(1).
     for i in range(3):
-        np.testing.assert_allclose(batched[i], one(room, sources[i], mics, signals[i], keys[i]), atol=1e-4)
+        single = np.asarray(one(room, sources[i], mics, signals[i], keys[i]))
+        np.testing.assert_allclose(batched[i], single, atol=5e-5 * np.abs(single).max())
 
 
 def test_paper_grids():

@@ -108,8 +108,8 @@ TWO_DEVICES = textwrap.dedent("""
                    out_shardings=(replicated, replicated))
     two, m2 = step(jax.device_put(state, replicated), jax.device_put(batch, sharded))
     assert len(jax.device_put(batch, sharded).features.sharding.device_set) == 2
-    diff = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
-               for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(two)))
+    diff = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / max(float(np.max(np.abs(np.asarray(a)))), 1e-30)
+               for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(two)))  # per leaf, relative
     print("MAXDIFF", diff, float(m1["loss"]), float(m2["loss"]))
 """)
 
@@ -120,7 +120,12 @@ def test_two_device_step_equals_one_device_step():
     line = next((x for x in out.stdout.splitlines() if x.startswith("MAXDIFF")), None)
     assert line is not None, out.stderr[-3000:]
     diff, loss_one, loss_two = map(float, line.split()[1:])
-    assert diff < 1e-5 and loss_one == pytest.approx(loss_two, rel=1e-6)
+    # The first step's learning rate is 0 (warm-up from 0), so the gradient shows in Adam's moments, whose scales
+    # run from 1e-4 (mu) to 1e-11 (nu): hence relative to each leaf's largest entry. The loss and each gradient sum
+    # 4 x 64 x 257 float32 terms, here as two halves: a random-walk rounding of up to ~√65792 · 6e-8 ≈ 1.5e-5
+    # (measured 9e-7). The bound is 1e-4; a step on one device's half of the batch moves the moments by twice
+    # their size and the loss by 10 %.
+    assert diff < 1e-4 and loss_one == pytest.approx(loss_two, rel=1e-4)
 
 
 def test_bad_data_gets_clear_errors_or_the_documented_resampling(tmp_path):

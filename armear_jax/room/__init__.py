@@ -16,6 +16,7 @@ from armear_jax.room.fields import position_from_doa as position_from_doa
 from armear_jax.room.propagation import HIGHPASS_HZ as HIGHPASS_HZ
 from armear_jax.room.propagation import highpass_response as highpass_response
 from armear_jax.room.propagation import Paths as Paths
+from armear_jax.room.propagation import check_geometry as check_geometry
 from armear_jax.room.propagation import Shadowing as Shadowing
 from armear_jax.room.propagation import band_partition as band_partition
 from armear_jax.room.propagation import convolve as convolve

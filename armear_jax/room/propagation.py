@@ -48,6 +48,7 @@ __all__ = [
     "highpass_response",
     "Shadowing",
     "Paths",
+    "check_geometry",
     "image_paths",
     "band_partition",
     "transfer_function",
@@ -109,15 +110,9 @@ def _shadow_gain(shadowing: Shadowing, mics, images, band_freqs):
     return jnp.prod(loss, axis=-1)
 
 
-def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
-                source_pattern: Directivity = OMNI, source_axis: jax.Array | None = None,
-                mic_pattern: Directivity = OMNI, mic_axes: jax.Array | None = None,
-                shadowing: Shadowing | None = None) -> Paths:
-    """Distances and per-band gains of every image of `source` ``[3]`` up to `order` at `mics` ``[C, 3]``.
-
-    `source_axis` ``[3]`` and `mic_axes` ``[C, 3]`` are the patterns' unit on-axis directions
-    (needed unless the pattern is omni).
-    """
+def check_geometry(room: Room, source: jax.Array, mics: jax.Array) -> None:
+    """Refuse a `source` ``[3]`` or `mics` ``[C, 3]`` of the wrong shape, outside `room`, or a source within
+    1 cm of a mic (the value checks only on concrete arrays: call it before `jax.jit`)."""
     _checks.check_rank(mics, 2, "mics", "[C, 3]")
     _checks.check_axis(mics, 1, 3, "mics", "[C, 3]", "x, y, z")
     _checks.check_rank(source, 1, "source", "[3]")
@@ -128,6 +123,18 @@ def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
         if gap.min() < 0.01:
             raise ValueError(f"`source` is {gap.min() * 100:.2f} cm from mic {int(gap.argmin())} (0-based); "
                              "a source must be at least 1 cm from every mic.")
+
+
+def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
+                source_pattern: Directivity = OMNI, source_axis: jax.Array | None = None,
+                mic_pattern: Directivity = OMNI, mic_axes: jax.Array | None = None,
+                shadowing: Shadowing | None = None) -> Paths:
+    """Distances and per-band gains of every image of `source` ``[3]`` up to `order` at `mics` ``[C, 3]``.
+
+    `source_axis` ``[3]`` and `mic_axes` ``[C, 3]`` are the patterns' unit on-axis directions
+    (needed unless the pattern is omni).
+    """
+    check_geometry(room, source, mics)
     for pattern, axis, name in ((source_pattern, source_axis, "source_axis"), (mic_pattern, mic_axes, "mic_axes")):
         if pattern.kind != "omni" and axis is None:
             raise ValueError(f"A {pattern.kind} pattern needs `{name}` (its on-axis unit direction).")

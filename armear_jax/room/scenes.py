@@ -24,7 +24,7 @@ import numpy as np
 from armear_jax.room.directivity import LOUDSPEAKER, SHOTGUN, Directivity
 from armear_jax.room.fields import diffuse_noise, position_from_doa
 from armear_jax.room.industrial import NOISE_TYPES, industrial_noise
-from armear_jax.room.propagation import Shadowing, convolve, room_impulse_response
+from armear_jax.room.propagation import Shadowing, check_geometry, convolve, room_impulse_response
 from armear_jax.room.shoebox import Room, shoebox
 from armear_jax.stft import SAMPLE_RATE
 
@@ -159,13 +159,19 @@ def device_geometry(device, dtype=jnp.float32) -> tuple[jax.Array, dict]:
     raise TypeError(f"`device` must be an ArmDevice, FixedArray or ShotgunMic; got {type(device).__name__}.")
 
 
-@functools.partial(jax.jit, static_argnames=("rir_length", "order", "tail", "source_pattern", "mic_pattern"))
 def render_images(room: Room, source: jax.Array, mics: jax.Array, signal: jax.Array, key: jax.Array,
                   rir_length: int, order: int = 6, tail: bool = True, **patterns) -> jax.Array:
     """Image ``[C, N]`` of `signal` ``[N]`` from `source` ``[3]`` at `mics` ``[C, 3]``: pure JAX, vmap over sources.
 
-    Jitted (the lengths, order and directivity patterns static): eagerly, the image method's few hundred small
-    operations each compiled on first use, which took about 20 s per new scene."""
+    The geometry is checked here, then the rendering runs jitted (the lengths, order and directivity patterns
+    static): eagerly, the image method's few hundred small operations each compiled on first use, which took
+    about 20 s per new scene."""
+    check_geometry(room, source, mics)
+    return _render_images(room, source, mics, signal, key, rir_length, order, tail, **patterns)
+
+
+@functools.partial(jax.jit, static_argnames=("rir_length", "order", "tail", "source_pattern", "mic_pattern"))
+def _render_images(room, source, mics, signal, key, rir_length, order, tail, **patterns):
     rirs = room_impulse_response(room, source, mics, rir_length, order, tail=tail, key=key, **patterns)
     return convolve(signal, rirs)
 
