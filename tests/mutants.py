@@ -80,9 +80,9 @@ MUTANTS = (
            ("tests/test_stft.py",)),
     Mutant("solver_scale_dependent", "the Hermitian solve without equilibration, rounding the pivot against 1",
            "armear_jax/numerics.py",
-           (("        augmented = jnp.where(off_pivot, augmented - factor * pivot_row, pivot_row)",
-             "        factor = augmented[..., :, k : k + 1] - (~off_pivot).astype(a.dtype)\n"
-             "        augmented = augmented - factor * pivot_row"),
+           (("        return jnp.where(off_pivot, augmented - factor * pivot_row, pivot_row)",
+             "        factor = column - (~off_pivot).astype(a.dtype)\n"
+             "        return augmented - factor * pivot_row"),
             ("    y = _gauss_jordan(scale[..., :, None] * a * scale[..., None, :], scale[..., :, None] * b)\n"
              "    return scale[..., :, None] * y",
              "    return _gauss_jordan(a, b)")),
@@ -126,7 +126,8 @@ def _apply(tree: Path, mutant: Mutant) -> None:
 
 def _run_guard(tree: Path, guard: str) -> tuple[bool, str]:
     """(failed, last lines) for one guard run in `tree`, importing the copy's packages, not the installed ones."""
-    env = dict(os.environ, PYTHONPATH=str(tree), JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
+    env = dict(os.environ, PYTHONPATH=str(tree), JAX_PLATFORMS="cpu", MUJOCO_GL="egl",
+               JAX_COMPILATION_CACHE_DIR=str(tree.parent / "jax-cache"))  # unmutated programs compile once
     result = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", guard],
                             cwd=tree, env=env, capture_output=True, text=True)
     tail = "\n".join((result.stdout + result.stderr).strip().splitlines()[-3:])
