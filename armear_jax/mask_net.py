@@ -37,7 +37,8 @@ from armear_jax.numerics import abs_sq, safe_abs
 
 __all__ = [
     "MaskNetConfig", "MASK_NET_CONFIGS", "MaskNet", "lstm_layers", "log_magnitude", "predict_masks",
-    "normalise_level", "REFERENCE_RMS", "init_mask_net", "save_mask_net", "load_mask_net", "StreamState", "stream_init", "stream_update",
+    "normalise_level", "REFERENCE_RMS", "init_mask_net", "save_mask_net", "load_mask_net", "StreamState",
+    "stream_init", "stream_update",
 ]
 
 LOG_FLOOR = 1e-5  # added to |Y| before the log (STFT magnitudes are unscaled: a unit sine gives about 160)
@@ -156,7 +157,7 @@ def normalise_level(spectrum: jax.Array, rms: float = REFERENCE_RMS) -> jax.Arra
     channel keeps the level differences between microphones. Silence stays silence.
     """
     power = jnp.mean(abs_sq(spectrum))
-    window_energy = (spectrum.shape[-2] - 1)  # n_fft / 2 for F = n_fft / 2 + 1 bins
+    window_energy = spectrum.shape[-2] - 1  # n_fft / 2 for F = n_fft / 2 + 1 bins
     gain = jax.lax.stop_gradient(rms * jnp.sqrt(window_energy / jnp.maximum(power, jnp.finfo(power.dtype).tiny)))
     return spectrum * gain.astype(spectrum.dtype)
 

@@ -83,8 +83,8 @@ def phase_normalise(x: jax.Array) -> jax.Array:
 
     ``x * rsqrt(max(|x|², ε²))`` with ``ε = tiny(dtype) · rms(x)``, the RMS magnitude over all of `x`
     (1.2e-5 of it in float32; held constant under differentiation), and at least `negligible`: exact above
-    ε, shrinking linearly to 0 below it, so the gradient never exceeds ``1 / ε``. Because ε scales with `x`, ``phase_normalise(g x)``
-    equals ``phase_normalise(x)`` for every gain g. Batch with `jax.vmap` to take the RMS per example.
+    ε, shrinking linearly to 0 below it, so the gradient never exceeds ``1 / ε``. Because ε scales with `x`,
+    ``phase_normalise(g x)`` equals ``phase_normalise(x)`` for every gain g. Batch with `jax.vmap` to take the RMS per example.
     """
     power = jax.lax.stop_gradient(jnp.mean(abs_sq(x))) if x.size else jnp.zeros((), _real_dtype(x.dtype))
     floor = jnp.maximum(tiny(x.dtype) ** 2 * power, negligible(x.dtype) ** 2)
