@@ -52,7 +52,8 @@ from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose
 from armear_jax.beamforming import REFERENCE_MIC, mvdr_weights, predicted_distortion
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
 from armear_jax.room.directivity import OMNI, Directivity
-from armear_jax.room.propagation import Shadowing, transfer_function
+from armear_jax.room.propagation import transfer_function
+from armear_jax.room.scattering import Scatterers
 from armear_jax.room.shoebox import Room
 from armear_jax.steering import SPEED_OF_SOUND
 from armear_jax.stft import SAMPLE_RATE
@@ -186,7 +187,7 @@ def _transfer_functions(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[
 
 
 def _sinr(scene: PoseScene, mics: jax.Array, **patterns) -> jax.Array:
-    """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]`` (`patterns`: e.g. ``shadowing=``).
+    """Narrow-band MVDR output SINR ``[F]`` for mics ``[C, 3]`` (`patterns`: e.g. ``scattering=``).
 
     ``Φ_BB = ε I + G D Gᴴ`` (G ``[C, K]`` noise transfer functions, D their powers), so by Woodbury
     ``hᴴ Φ_BB⁻¹ h = (|h|² - uᴴ (ε D⁻¹ + GᴴG)⁻¹ u) / ε`` with ``u = Gᴴ h``: a K x K solve per bin.
@@ -225,20 +226,20 @@ def _model_scms(scene: PoseScene, mics: jax.Array, **patterns) -> tuple[jax.Arra
     return phi_xx, phi_bb
 
 
-def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, shadowing: bool = False,
+def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, scattering: bool = False,
                objective: str = "sinr") -> jax.Array:
     """A pose's predicted MVDR quality in dB for joint angles `q` ``[7]``; differentiable.
 
     `objective` "sinr": the speech-weighted mean narrow-band output SINR (rank-1 speech); "sdr": the
-    distortion-aware broadband SDR at the scene's reference mic (late speech modelled). `shadowing` lets
-    the arm's own link capsules at `q` shadow the paths (`room.Shadowing`).
+    distortion-aware broadband SDR at the scene's reference mic (late speech modelled). `scattering` lets
+    the arm's own links at `q` scatter the direct paths and first-order images (`room.scattering`).
     """
     frames = forward_kinematics(arm, q)
     patterns = {}
-    if shadowing:
+    if scattering:
         dtype = scene.talker.dtype
-        patterns["shadowing"] = Shadowing(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
-                                          jnp.asarray(arm.capsule_radius, dtype))
+        patterns["scattering"] = Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
+                                            jnp.asarray(arm.capsule_radius, dtype))
     return proxy_of_positions(frames.mic_positions, scene, objective, **patterns)
 
 

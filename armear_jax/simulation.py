@@ -14,6 +14,7 @@ import numpy as np
 from armear_jax.arm.safety import Environment
 from armear_jax.pipeline import Recording
 from armear_jax.room.fields import position_from_doa
+from armear_jax.room.realism import IDEAL, Realism
 from armear_jax.room.scenes import ArmDevice, NoiseSource, Scene, Talker, render
 
 __all__ = ["MOUTH_BELOW_FACE", "SimulatedArm", "SimulatedMicrophones", "World", "make_world", "world_from_positions",
@@ -50,18 +51,16 @@ class SimulatedMicrophones:
     """The 16 arm mics in `scene` with the dry `speech` ``[N]``: each `record(q)` renders the room at pose q
     (the paper's mixing rule: the noise gain sets the SNR on sub-array A, which sits on the base).
 
-    `shadowing` lets the links attenuate the paths they cross (`room.Shadowing`). It is off by default:
-    that model blocks a talker behind the base (-20 dB at high frequency on the direct path) while
-    leaving the wall reflections whole, so SSL locks on to the front wall; real diffraction around a
-    10 cm link keeps the direct arrival, and the paper's SSL works from every side.
+    `realism` (`room.realism`: `IDEAL` or `LAB`) sets what the simulated hardware adds: the links' scattering,
+    the unit's mic errors, the noise floors, the converter.
     """
 
-    def __init__(self, scene: Scene, speech: np.ndarray, shadowing: bool = False):
-        self.scene, self.speech, self.shadowing = scene, np.asarray(speech, np.float32), shadowing
+    def __init__(self, scene: Scene, speech: np.ndarray, realism: Realism = IDEAL):
+        self.scene, self.speech, self.realism = scene, np.asarray(speech, np.float32), realism
 
     def record(self, q) -> Recording:
         q = np.asarray(q, float)
-        rendered = render(self.scene, {"arm": ArmDevice(tuple(q.tolist()), self.shadowing)}, self.speech)["arm"]
+        rendered = render(self.scene, {"arm": ArmDevice(tuple(q.tolist()))}, self.speech, realism=self.realism)["arm"]
         return Recording(rendered.mixture, q, rendered.speech, rendered.noise)
 
 
@@ -138,7 +137,7 @@ def draw_setting(seed: int, talker_doa: float | None = None, noise_doa: float | 
 
 
 def simulated_backends(world: World, speech: np.ndarray, q_start, depth_noise=True, seed: int = 0,
-                       shadowing: bool = False):
+                       realism: Realism = IDEAL):
     """``(arm, microphones, camera, model)`` for `run_pipeline`: the camera renders the MuJoCo scene
     (poster at the face, noise loudspeaker box), whose `ArmModel` also serves kinematics and safety."""
     from armear_jax.arm.scene import build_scene
@@ -148,4 +147,4 @@ def simulated_backends(world: World, speech: np.ndarray, q_start, depth_noise=Tr
     noise = world.scene.noises[0].position if world.scene.noises else None
     model = build_scene(environment, noise_position=noise)
     camera = SimulatedCamera(model, noise=DepthNoise() if depth_noise else None, seed=seed)
-    return SimulatedArm(q_start), SimulatedMicrophones(world.scene, speech, shadowing), camera, model
+    return SimulatedArm(q_start), SimulatedMicrophones(world.scene, speech, realism), camera, model

@@ -312,13 +312,12 @@ def test_rendered_objective_refines_a_pose_and_keeps_the_best_safe_iterate(setti
         O.optimise_pose(model, scene, environment, paper.q[None], config=config)
 
 
-def test_body_shadowing_is_optional_and_differentiable(setting):
+def test_link_scattering_is_optional_and_differentiable(setting):
     world, scene, model, _ = setting
     q = jnp.asarray(A.named_pose("home"), jnp.float32)
     plain = float(jax.jit(lambda q: O.score_pose(model, q, scene))(q))  # jitted: eager dispatch took a minute
-    shadowed = float(jax.jit(lambda q: O.score_pose(model, q, scene, shadowing=True))(q))
-    # two programs: != would pass on rounding alone (~1e-5 dB for this proxy, float32 against float64); the
-    # links' shadow costs 0.35 dB at home
-    assert np.isfinite(shadowed) and abs(shadowed - plain) > 0.05
-    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene, shadowing=True)))(q)
+    scattered = float(jax.jit(lambda q: O.score_pose(model, q, scene, scattering=True))(q))
+    # two programs: != would pass on rounding alone (~1e-5 dB for this proxy, float32 against float64)
+    assert np.isfinite(scattered) and abs(scattered - plain) > 0.05
+    grad = jax.jit(jax.grad(lambda q: O.score_pose(model, q, scene, scattering=True)))(q)
     assert np.all(np.isfinite(np.asarray(grad)))

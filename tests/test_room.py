@@ -191,25 +191,6 @@ def test_directivity_patterns():
         R.transfer_function(_room(), jnp.asarray(SOURCE), jnp.asarray(MICS), freqs, mic_pattern=R.SHOTGUN)
 
 
-def test_body_shadowing_blocks_high_frequencies_behind_a_link():
-    # a 5 cm capsule between the source and mic 0; mic 2 has a clear line of sight
-    mic, src = MICS[0], SOURCE
-    mid = 0.8 * mic + 0.2 * src
-    axis = np.cross(src - mic, [0.0, 0.0, 1.0])
-    axis /= np.linalg.norm(axis)
-    shadow = R.Shadowing(jnp.asarray([mid - 0.2 * axis]), jnp.asarray([mid + 0.2 * axis]), jnp.asarray([0.05]))
-    freqs = jnp.asarray([100.0, 4000.0])
-    args = (_room(np.full(6, 0.99)), jnp.asarray(src), jnp.asarray(MICS[[0, 2]]), freqs)
-    free = np.abs(np.asarray(R.transfer_function(*args, order=0)))
-    shadowed = np.abs(np.asarray(R.transfer_function(*args, order=0, shadowing=shadow)))
-    ratio = shadowed / free
-    assert ratio[0, 0] > 0.8 and ratio[1, 0] < 0.3  # long waves pass, short ones are blocked
-    np.testing.assert_allclose(ratio[:, 1], 1.0, atol=1e-6)  # the clear path is untouched
-    grad = jax.jit(jax.grad(lambda m: jnp.sum(jnp.abs(R.transfer_function(args[0], args[1], m, freqs, order=1,
-                                                                         shadowing=shadow)) ** 2)))(args[2])
-    assert np.all(np.isfinite(np.asarray(grad)))
-
-
 def test_complete_radius_bounds_every_higher_order_image():
     r = _room()
     order = 4

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the BLSTM masks (default, as deployed) or oracle IRMs (eq. 1)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
+    parser.add_argument("--realism", choices=("lab", "ideal"), default="lab",
+                        help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors; "
+                             "docs/realism.md) or 'ideal' (free-field point mics)")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (faster)")
     parser.add_argument("--out", type=Path, default=Path("armear_out/demo"), help="output folder")
 
@@ -58,7 +61,10 @@ def run(args: argparse.Namespace) -> int:
                          talker_distance=args.talker_distance)
     config = P.PipelineConfig(reference=reference,
                               environment=world.environment)
-    arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=args.seed)
+    from armear_jax.room.realism import realism_preset
+
+    arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=args.seed,
+                                                           realism=realism_preset(args.realism))
     masker = P.oracle_masker if args.masks == "oracle" else P.dnn_masker(args.weights)
     transcriber = None
     if not args.no_asr:
@@ -66,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
 
         transcriber = Transcriber()
     say(f"talker at {setting.talker_doa:.0f} deg, {setting.noise} noise at {setting.noise_doa:.0f} deg, "
-        f"SNR {args.snr:g} dB, {args.masks} masks")
+        f"SNR {args.snr:g} dB, {args.masks} masks, {args.realism} realism")
     with camera, FaceDetector() as detector:
         result = P.run_pipeline(arm, microphones, camera, detector, model, masker, config, transcriber, say)
         say("evaluating, writing audio, figures and the report")
@@ -108,7 +114,7 @@ def _evaluate(args, setting, world, result, truth, transcriber, masker) -> dict:
     face = result.face
     return {
         "status": result.status, "message": result.message, "seed": args.seed, "snr_db": args.snr,
-        "masks": args.masks, "noise": setting.noise, "noise_doa_deg": setting.noise_doa,
+        "masks": args.masks, "realism": args.realism, "noise": setting.noise, "noise_doa_deg": setting.noise_doa,
         "utterances": [u.id for u in setting.utterances],
         "doa": {"truth_deg": truth_doa, "estimate_deg": result.ssl.azimuth_deg,
                 "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))},
@@ -271,7 +277,8 @@ def _report(s: dict) -> str:
     return f"""# armear demo report
 
 Simulated room 5 x 5 x 2.75 m, RT60 0.4 s; talker 1.5 m away at {doa['truth_deg']:.1f} deg; {s['noise']} noise at
-{s['noise_doa_deg']:.1f} deg; SNR {s['snr_db']:g} dB on sub-array A; {s['masks']} masks; seed {s['seed']}.
+{s['noise_doa_deg']:.1f} deg; SNR {s['snr_db']:g} dB on sub-array A; {s['masks']} masks; {s['realism']} realism
+(docs/realism.md); seed {s['seed']}.
 Status: {status}.
 
 | stage | result |

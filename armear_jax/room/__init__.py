@@ -17,7 +17,9 @@ from armear_jax.room.propagation import HIGHPASS_HZ as HIGHPASS_HZ
 from armear_jax.room.propagation import highpass_response as highpass_response
 from armear_jax.room.propagation import Paths as Paths
 from armear_jax.room.propagation import check_geometry as check_geometry
-from armear_jax.room.propagation import Shadowing as Shadowing
+from armear_jax.room.scattering import Scatterers as Scatterers
+from armear_jax.room.scattering import scattering_factor as scattering_factor
+from armear_jax.room.scattering import sphere_scattering as sphere_scattering
 from armear_jax.room.propagation import band_partition as band_partition
 from armear_jax.room.propagation import convolve as convolve
 from armear_jax.room.propagation import image_paths as image_paths
@@ -46,6 +48,7 @@ from armear_jax.room.scenes import ShotgunMic as ShotgunMic
 from armear_jax.room.scenes import Talker as Talker
 from armear_jax.room.scenes import TestCase as TestCase
 from armear_jax.room.scenes import case_scene as case_scene
+from armear_jax.room.scenes import arm_scatterers as arm_scatterers
 from armear_jax.room.scenes import device_geometry as device_geometry
 from armear_jax.room.scenes import enhancement_grid as enhancement_grid
 from armear_jax.room.scenes import noise_gain as noise_gain

@@ -2,8 +2,9 @@
 
 Every image source i reaches mic c after ``τ = r / c_sound`` with amplitude
 ``g_b(c, i) / r``: the product of wall reflection amplitudes, the source's and the mic's
-directivity gains, and optional body shadowing, per octave band b (one band when nothing
-depends on frequency). Amplitudes use ``1 / r`` (no 4π), as `synthetic.point_source` and
+directivity gains, per octave band b (one band when nothing depends on frequency). With
+`scattering` (`room.Scatterers`, the arm's links), the direct path and the early images are
+multiplied by the links' frequency-dependent scattering factor (`room.scattering`). Amplitudes use ``1 / r`` (no 4π), as `synthetic.point_source` and
 pyroomacoustics. Bands are joined by a power-complementary partition over log frequency that
 sums to one, so the transfer function at any frequency is the DFT of the impulse response.
 
@@ -29,6 +30,7 @@ from armear_jax import _checks
 from armear_jax.numerics import safe_norm, segment_distance
 from armear_jax.room.directivity import OMNI, Directivity
 from armear_jax.room.fields import diffuse_noise
+from armear_jax.room.scattering import Scatterers, scattering_factor
 from armear_jax.room.shoebox import (
     OCTAVE_BANDS,
     Room,
@@ -46,7 +48,6 @@ from armear_jax.steering import SPEED_OF_SOUND
 __all__ = [
     "HIGHPASS_HZ",
     "highpass_response",
-    "Shadowing",
     "Paths",
     "check_geometry",
     "image_paths",
@@ -64,51 +65,50 @@ _FARROW_DEGREE = 6  # polynomial degree of the Farrow fractional delay
 _TAPER_WIDTH = 0.25  # m: images fade out, and the tail fades in, over this distance
 _DIRECTIONS = 512  # quasi-uniform directions for the tail's mean decay
 _DIRECTION_CHUNKS = 8  # the tail's mean decay sums the directions in this many loop steps
+_SCATTERING_GRID = 257  # the RIR evaluates the links' scattering on this grid over [0, fs/2] (31.25 Hz at 16 kHz)
 
 
-class Shadowing(NamedTuple):
-    """Capsules that shadow sound paths (e.g. the arm's links from `arm.forward_kinematics`).
+def _scattered_count(scattering: Scatterers, order: int) -> int:
+    """How many of the first images (by reflection order) the links scatter."""
+    return int(np.sum(np.abs(image_indices(order)).sum(1) <= scattering.order))
 
-    A path whose straight line passes inside a capsule (radius r) is attenuated smoothly, by
-    ``floor + (1 - floor) / (1 + (k r)^2)`` at full depth: long waves diffract around a link,
-    short ones are blocked. Only the last leg of a reflected path (where it crosses the real
-    room) is tested; a mic's own link is shrunk to pass just under the mic.
-    """
 
-    start: jax.Array  # [K, 3]
-    end: jax.Array  # [K, 3]
-    radius: jax.Array  # [K]
-    floor: float = 0.1  # amplitude at high frequency, full depth (-20 dB)
-    width: float = 0.005  # m: the smooth edge of the shadow
+def _scattering_correction(paths: Paths, mics: jax.Array, scattering: Scatterers, order: int, freqs,
+                           weights: jax.Array, speed_of_sound: float, grid=None) -> jax.Array:
+    """``Σ_e a_fce (S_fce - 1) exp(-j 2π f τ_ce)`` ``[F, C]`` over the scattered images e at `freqs` ``[F]``,
+    with the band amplitudes spread by `weights` ``[B, F]``. S is evaluated on `grid` (default `freqs`) and
+    interpolated linearly to `freqs` (smooth: the scattered wave lags the direct one by a few ms at most)."""
+    count = _scattered_count(scattering, order)
+    freqs = jnp.asarray(freqs, mics.dtype)
+    factor = scattering_factor(scattering, mics, paths.images[:count], freqs if grid is None else grid,
+                               speed_of_sound) - 1.0  # [G, C, E]
+    if grid is not None:
+        grid = jnp.asarray(grid, mics.dtype)
+        flat = factor.reshape(factor.shape[0], -1)
+        interp = jax.vmap(lambda column: jnp.interp(freqs, grid, column), in_axes=1, out_axes=1)
+        factor = jax.lax.complex(interp(flat.real), interp(flat.imag)).reshape(freqs.shape + factor.shape[1:])
+    amplitude = jnp.einsum("bf,bce->fce", weights, paths.gain[:, :, :count] / paths.distance[None, :, :count])
+    phase = -2.0 * jnp.pi * freqs[:, None, None] * (paths.distance[None, :, :count] / speed_of_sound)
+    free = jax.lax.complex(amplitude * jnp.cos(phase), amplitude * jnp.sin(phase))
+    return jnp.sum(free * factor, axis=-1)
 
 
 class Paths(NamedTuple):
-    """Image-source paths to each mic: distances ``[C, I]`` (m), gains ``[B, C, I]``, bands ``[B]`` (Hz)."""
+    """Image-source paths to each mic: distances ``[C, I]`` (m), gains ``[B, C, I]``, bands ``[B]`` (Hz),
+    image positions ``[I, 3]`` (direct path first, then by reflection order)."""
 
     distance: jax.Array
     gain: jax.Array
     bands: tuple[float, ...]
+    images: jax.Array
 
 
-def _bands(room: Room, source_pattern: Directivity, mic_pattern: Directivity, shadowing) -> tuple[float, ...]:
+def _bands(room: Room, source_pattern: Directivity, mic_pattern: Directivity) -> tuple[float, ...]:
     if room.bands:
         return room.bands
-    if source_pattern.frequency_dependent or mic_pattern.frequency_dependent or shadowing is not None:
+    if source_pattern.frequency_dependent or mic_pattern.frequency_dependent:
         return OCTAVE_BANDS
     return ()
-
-
-def _shadow_gain(shadowing: Shadowing, mics, images, band_freqs):
-    """Amplitude ``[B, C, I]`` left after the capsules shadow each mic-image line."""
-    own = segment_distance(mics[:, None, :], mics[:, None, :], shadowing.start[None], shadowing.end[None])  # [C, K]
-    radius = jnp.minimum(shadowing.radius[None, :], own - 0.002)  # [C, K]
-    d = segment_distance(mics[:, None, None, :], images[None, :, None, :],
-                         shadowing.start[None, None], shadowing.end[None, None])  # [C, I, K]
-    depth = jax.nn.sigmoid((radius[:, None, :] - d) / shadowing.width)  # [C, I, K]
-    k_r = 2.0 * jnp.pi * band_freqs[:, None] / SPEED_OF_SOUND * shadowing.radius[None, :]  # [B, K]
-    blocked = shadowing.floor + (1.0 - shadowing.floor) / (1.0 + k_r**2)  # [B, K]
-    loss = 1.0 - depth[None] * (1.0 - blocked[:, None, None, :])  # [B, C, I, K]
-    return jnp.prod(loss, axis=-1)
 
 
 def check_geometry(room: Room, source: jax.Array, mics: jax.Array) -> None:
@@ -128,8 +128,7 @@ def check_geometry(room: Room, source: jax.Array, mics: jax.Array) -> None:
 
 def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
                 source_pattern: Directivity = OMNI, source_axis: jax.Array | None = None,
-                mic_pattern: Directivity = OMNI, mic_axes: jax.Array | None = None,
-                shadowing: Shadowing | None = None) -> Paths:
+                mic_pattern: Directivity = OMNI, mic_axes: jax.Array | None = None) -> Paths:
     """Distances and per-band gains of every image of `source` ``[3]`` up to `order` at `mics` ``[C, 3]``.
 
     `source_axis` ``[3]`` and `mic_axes` ``[C, 3]`` are the patterns' unit on-axis directions
@@ -144,7 +143,7 @@ def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
     offsets = images[None, :, :] - mics[:, None, :]  # [C, I, 3] mic -> image
     distance = safe_norm(offsets, axis=-1)  # [C, I]
     arrival = offsets / distance[..., None]  # unit, from the mic toward where the sound comes from
-    bands = _bands(room, source_pattern, mic_pattern, shadowing)
+    bands = _bands(room, source_pattern, mic_pattern)
     band_freqs = jnp.asarray(bands if bands else (1000.0,), mics.dtype)
     gain = image_reflection_gains(room, indices)[:, None, :]  # [B or 1, 1, I]
     if source_pattern.kind != "omni":
@@ -152,10 +151,8 @@ def image_paths(room: Room, source: jax.Array, mics: jax.Array, order: int,
         gain = gain * source_pattern.gain(jnp.einsum("cix,x->ci", departure, source_axis), band_freqs)
     if mic_pattern.kind != "omni":
         gain = gain * mic_pattern.gain(jnp.einsum("cix,cx->ci", arrival, mic_axes), band_freqs)
-    if shadowing is not None:
-        gain = gain * _shadow_gain(shadowing, mics, images, band_freqs)
     gain = jnp.broadcast_to(gain, (band_freqs.shape[0],) + distance.shape)
-    return Paths(distance, gain, bands)
+    return Paths(distance, gain, bands, images)
 
 
 def band_partition(freqs: jax.Array, bands: tuple[float, ...]) -> jax.Array:
@@ -241,13 +238,15 @@ def _grid_sum(amplitude: jax.Array, delay: jax.Array, start: float, step: float,
 
 def transfer_function(room: Room, source: jax.Array, mics: jax.Array, freqs, order: int = 6,
                       speed_of_sound: float = SPEED_OF_SOUND, highpass_hz: float = HIGHPASS_HZ,
-                      sample_rate: float = SAMPLE_RATE, **patterns) -> jax.Array:
+                      sample_rate: float = SAMPLE_RATE, scattering: Scatterers | None = None,
+                      **patterns) -> jax.Array:
     """Acoustic transfer functions ``[F, C]`` from `source` ``[3]`` to `mics` ``[C, 3]`` at `freqs` ``[F]`` Hz.
 
     ``H(f, c) = Σ_i g(f, c, i) / r_ci · exp(-j 2π f r_ci / c)`` over the images up to `order`
     (no stochastic tail), times the RIR high-pass (`highpass_response`; ``highpass_hz=0`` for none);
     differentiable in the positions, the room and the absorption.
-    `patterns` are `image_paths`' directivity and shadowing arguments. A concrete, evenly
+    `scattering` multiplies the direct path and early images by the links' scattering (`room.scattering`).
+    `patterns` are `image_paths`' directivity arguments. A concrete, evenly
     spaced `freqs` (e.g. the STFT bins) takes a factored path (2√F exponentials per path and
     small GEMMs); any other grid sums directly (memory ``F · C · I``).
     """
@@ -256,17 +255,19 @@ def transfer_function(room: Room, source: jax.Array, mics: jax.Array, freqs, ord
     highpass = highpass_response(jnp.asarray(freqs, mics.dtype), highpass_hz, sample_rate)[:, None]  # [F, 1]
     amplitude = paths.gain / paths.distance[None]  # [B, C, I]
     delay = paths.distance / speed_of_sound  # [C, I]
+    correction = 0.0 if scattering is None else _scattering_correction(
+        paths, mics, scattering, order, freqs, weights, speed_of_sound)
     step = _uniform_step(freqs)
     if step is not None:
         real, imag = _grid_sum(amplitude, delay, float(np.asarray(freqs)[0]), step, len(freqs))  # [B, C, F]
-        return highpass * jax.lax.complex(jnp.einsum("bf,bcf->fc", weights, real),
-                                          jnp.einsum("bf,bcf->fc", weights, imag))
+        return highpass * (jax.lax.complex(jnp.einsum("bf,bcf->fc", weights, real),
+                                           jnp.einsum("bf,bcf->fc", weights, imag)) + correction)
     freqs = jnp.asarray(freqs, mics.dtype)
     per_frequency = jnp.einsum("bf,bci->fci", weights, amplitude)
     phase = -2.0 * jnp.pi * freqs[:, None, None] * delay[None]  # [F, C, I]
     real = jnp.sum(per_frequency * jnp.cos(phase), axis=-1)
     imag = jnp.sum(per_frequency * jnp.sin(phase), axis=-1)
-    return highpass * jax.lax.complex(real, imag)
+    return highpass * (jax.lax.complex(real, imag) + correction)
 
 
 @functools.lru_cache(maxsize=4)
@@ -361,15 +362,16 @@ def tail_energy(room: Room, times: jax.Array, bands: tuple[float, ...], source_p
 def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length: int, order: int = 6, *,
                           tail: bool = False, key: jax.Array | None = None, sample_rate: float = SAMPLE_RATE,
                           speed_of_sound: float = SPEED_OF_SOUND, highpass_hz: float = HIGHPASS_HZ,
-                          **patterns) -> jax.Array:
+                          scattering: Scatterers | None = None, **patterns) -> jax.Array:
     """Room impulse responses ``[C, L]`` from `source` ``[3]`` to `mics` ``[C, 3]``; sample 0 is emission.
 
     Images up to `order` as band-limited impulses. With ``tail=True`` (needs a PRNG `key`) the
     images fade out beyond the radius where the model of that order is complete and a
     stochastic tail fades in: diffuse (sinc-coherent across mics), with the expected energy
     and decay of the missing images (`tail_energy`), so RT60s of 0.3-1 s need only a low order.
-    The result is high-passed at `highpass_hz` (`highpass_response`; 0 for none).
-    `patterns` are `image_paths`' directivity and shadowing arguments.
+    The result is high-passed at `highpass_hz` (`highpass_response`; 0 for none). `scattering` multiplies
+    the direct path and the early images by the links' scattering (`room.scattering`, evaluated every
+    31.25 Hz and interpolated). `patterns` are `image_paths`' directivity arguments.
     """
     if tail and key is None:
         raise ValueError("`tail=True` needs a PRNG `key` for the stochastic late reverberation.")
@@ -395,10 +397,15 @@ def room_impulse_response(room: Room, source: jax.Array, mics: jax.Array, length
         noise = diffuse_noise(key, jax.lax.stop_gradient(mics), length, sample_rate, speed_of_sound)  # [C, L]
         spectra = spectra + jnp.fft.rfft(envelope[:, None, :] * noise[None], n=fft_size, axis=-1)
     freqs = jnp.asarray(np.fft.rfftfreq(fft_size, 1.0 / sample_rate), mics.dtype)
+    weights = band_partition(freqs, paths.bands)
     if banded:
-        spectrum = jnp.einsum("bf,bcf->cf", band_partition(freqs, paths.bands).astype(spectra.dtype), spectra)
+        spectrum = jnp.einsum("bf,bcf->cf", weights.astype(spectra.dtype), spectra)
     else:
         spectrum = spectra[0]
+    if scattering is not None:
+        grid = np.linspace(0.0, sample_rate / 2, _SCATTERING_GRID)
+        spectrum = spectrum + _scattering_correction(paths, mics, scattering, order, freqs, weights,
+                                                     speed_of_sound, grid).T
     spectrum = spectrum * highpass_response(freqs, highpass_hz, sample_rate)[None].astype(spectrum.dtype)
     return jnp.fft.irfft(spectrum, n=fft_size, axis=-1)[:, :length]
 

@@ -21,16 +21,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from armear_jax.room import realism as _realism
 from armear_jax.room.directivity import LOUDSPEAKER, SHOTGUN, Directivity
 from armear_jax.room.fields import diffuse_noise, position_from_doa
 from armear_jax.room.industrial import NOISE_TYPES, industrial_noise
-from armear_jax.room.propagation import Shadowing, check_geometry, convolve, room_impulse_response
+from armear_jax.room.propagation import check_geometry, convolve, room_impulse_response
+from armear_jax.room.scattering import Scatterers
 from armear_jax.room.shoebox import Room, shoebox
 from armear_jax.stft import SAMPLE_RATE
 
 __all__ = [
     "Talker", "NoiseSource", "Scene", "ArmDevice", "FixedArray", "ShotgunMic", "Rendered",
-    "device_geometry", "square_array", "render", "render_images", "noise_gain",
+    "device_geometry", "device_unit", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
     "TestCase", "ssl_grid", "enhancement_grid", "overall_grid", "case_scene",
     "SSL_SPEECH_DOAS", "NOISE_DOAS", "ENHANCEMENT_SPEECH_DOAS", "OVERALL_DOA_PAIRS", "SNRS_DB",
 ]
@@ -99,10 +101,12 @@ class Scene:
 
 @dataclasses.dataclass(frozen=True)
 class ArmDevice:
-    """The 16 arm mics with the arm at joint angles `q` ``[7]`` (rad); `shadowing` lets the links shadow paths."""
+    """The 16 arm mics with the arm at joint angles `q` ``[7]`` (rad); with `scattering` the links scatter the
+    direct path and the images up to `scattering_order` (`room.scattering`)."""
 
     q: tuple[float, ...]
-    shadowing: bool = False
+    scattering: bool = False
+    scattering_order: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,6 +135,9 @@ def square_array(centre=(-0.35, 0.0, 0.35), pitch: float = 0.08) -> FixedArray:
     return FixedArray(tuple(grid))
 
 
+_UNIT_SALTS = {"ArmDevice": 0, "FixedArray": 1, "ShotgunMic": 2}  # one simulated unit of each kind
+
+
 @functools.lru_cache(maxsize=1)
 def _arm():
     from armear_jax.arm import build_arm
@@ -138,25 +145,103 @@ def _arm():
     return build_arm()
 
 
-def device_geometry(device, dtype=jnp.float32) -> tuple[jax.Array, dict]:
-    """Mic positions ``[C, 3]`` and the `image_paths` pattern arguments of a device."""
+@functools.lru_cache(maxsize=4)
+def _true_arm(unit_seed: int, position_sigma_m: float):
+    """The arm as built: every mic displaced in its link's frame by the unit's drawn position error."""
+    from armear_jax.arm import build_arm
+
+    nominal = _arm().layout
+    unit = _realism.draw_unit(_realism.Realism(mic_position_sigma_m=position_sigma_m, unit_seed=unit_seed),
+                              nominal.num_mics, _UNIT_SALTS["ArmDevice"])
+    return build_arm(dataclasses.replace(nominal, offsets=nominal.offsets + unit.position_error_m))
+
+
+def _num_mics(device) -> int:
+    if isinstance(device, ArmDevice):
+        return _arm().layout.num_mics
+    return len(device.positions) if isinstance(device, FixedArray) else 1
+
+
+def device_unit(device, realism: _realism.Realism = _realism.IDEAL) -> _realism.MicUnit:
+    """The simulated unit (`room.realism.draw_unit`) of a device's mics: one per kind of device and
+    `realism.unit_seed`, the same through a whole study (the arm's stays with the arm in every pose)."""
+    return _realism.draw_unit(realism, _num_mics(device), _UNIT_SALTS[type(device).__name__])
+
+
+def arm_scatterers(arm, frames, order: int = 1, dtype=jnp.float32) -> Scatterers:
+    """The arm's links at `frames` (`arm.forward_kinematics`) as `Scatterers` (capsule axes and radii)."""
+    return Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
+                      jnp.asarray(arm.capsule_radius, dtype), order)
+
+
+def device_geometry(device, dtype=jnp.float32, realism: _realism.Realism = _realism.IDEAL) -> tuple[jax.Array, dict]:
+    """Mic positions ``[C, 3]`` and the `image_paths` pattern arguments of a device, as built under `realism`:
+    the mics where the unit's position errors put them (processing keeps the nominal ones), the links
+    scattering when `realism.scattering` or the device asks for it."""
+    if not isinstance(device, (ArmDevice, FixedArray, ShotgunMic)):
+        raise TypeError(f"`device` must be an ArmDevice, FixedArray or ShotgunMic; got {type(device).__name__}.")
+    error = device_unit(device, realism).position_error_m if realism.mic_position_sigma_m > 0 else None
     if isinstance(device, ArmDevice):
         from armear_jax.arm import forward_kinematics
 
-        arm = _arm()
+        arm = _arm() if error is None else _true_arm(realism.unit_seed, realism.mic_position_sigma_m)
         frames = forward_kinematics(arm, jnp.asarray(device.q, jnp.float32))
         patterns = {}
-        if device.shadowing:
-            patterns["shadowing"] = Shadowing(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
-                                              jnp.asarray(arm.capsule_radius, dtype))
+        if device.scattering or realism.scattering:
+            order = device.scattering_order if device.scattering else realism.scattering_order
+            patterns["scattering"] = arm_scatterers(arm, frames, order, dtype)
         return frames.mic_positions.astype(dtype), patterns
     if isinstance(device, FixedArray):
-        return jnp.asarray(device.positions, dtype), {}
-    if isinstance(device, ShotgunMic):
-        p, t = np.asarray(device.position, float), np.asarray(device.target, float)
-        axis = (t - p) / np.linalg.norm(t - p)
-        return jnp.asarray(p[None], dtype), {"mic_pattern": device.pattern, "mic_axes": jnp.asarray(axis[None], dtype)}
-    raise TypeError(f"`device` must be an ArmDevice, FixedArray or ShotgunMic; got {type(device).__name__}.")
+        positions = np.asarray(device.positions, float)
+        return jnp.asarray(positions if error is None else positions + error, dtype), {}
+    p, t = np.asarray(device.position, float), np.asarray(device.target, float)
+    axis = (t - p) / np.linalg.norm(t - p)
+    p = p if error is None else p + error[0]
+    return jnp.asarray(p[None], dtype), {"mic_pattern": device.pattern, "mic_axes": jnp.asarray(axis[None], dtype)}
+
+
+def dry_speech(speech: np.ndarray, realism: _realism.Realism = _realism.IDEAL,
+               sample_rate: float = SAMPLE_RATE) -> np.ndarray:
+    """The talker loudspeaker's output ``[N]``: `speech` through its low-frequency limit (4th order), then
+    scaled to `realism.talker_level_dba_1m` (the free field is 1/r, so the dry signal is the pressure at 1 m)."""
+    speech = np.asarray(speech, np.float32)
+    if realism.talker_speaker_f_low_hz > 0:
+        speech = np.asarray(_realism.apply_speaker(jnp.asarray(speech)[None], realism.talker_speaker_f_low_hz, 4,
+                                                   sample_rate))[0]
+    if realism.talker_level_dba_1m is not None:
+        speech = np.asarray(_realism.calibrate_speech(speech, realism.talker_level_dba_1m, sample_rate), np.float32)
+    return speech
+
+
+def dry_noise(signal: np.ndarray, realism: _realism.Realism = _realism.IDEAL,
+              sample_rate: float = SAMPLE_RATE) -> np.ndarray:
+    """A noise loudspeaker's output ``[..., N]``: `signal` through its low-frequency limit (the SNR rule sets
+    its level)."""
+    signal = np.asarray(signal, np.float32)
+    if realism.noise_speaker_f_low_hz <= 0:
+        return signal
+    flat = signal.reshape(-1, signal.shape[-1])
+    out = _realism.apply_speaker(jnp.asarray(flat), realism.noise_speaker_f_low_hz, realism.noise_speaker_order,
+                                 sample_rate)
+    return np.asarray(out).reshape(signal.shape)
+
+
+def _ego_noise_image(room: Room, device: ArmDevice, realism: _realism.Realism, key, n: int, rir_length: int,
+                     order: int, tail: bool, mics: jax.Array, patterns: dict, sample_rate: float) -> jax.Array:
+    """The arm's own noise ``[C, N]`` while it holds `device.q`: sources at the 7 joints and the base
+    electronics (`room.realism.ego_noise_signals`), rendered like any source."""
+    from armear_jax.arm import forward_kinematics
+
+    frames = forward_kinematics(_arm(), jnp.asarray(device.q, jnp.float32))
+    joints = np.asarray(frames.capsule_start)  # link origins: the base, then joints 1-7
+    sources = np.concatenate([joints[1:8], joints[:1] + np.array([[0.0, 0.0, 0.08]])])  # [8, 3]
+    k_signal, k_render = jax.random.split(key)
+    signals = _realism.ego_noise_signals(k_signal, realism, n, sample_rate, num_sources=len(sources))
+    image = jnp.zeros((mics.shape[0], n), jnp.float32)
+    for source, signal, k in zip(sources, signals, jax.random.split(k_render, len(sources))):
+        image = image + render_images(room, jnp.asarray(source, jnp.float32), mics, signal, k, rir_length, order,
+                                      tail, **patterns)
+    return image
 
 
 def render_images(room: Room, source: jax.Array, mics: jax.Array, signal: jax.Array, key: jax.Array,
@@ -192,12 +277,17 @@ def noise_gain(speech_a: np.ndarray, noise_a: np.ndarray, snr_db: float) -> floa
 
 
 def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, reference: str | None = None,
-           sample_rate: float = SAMPLE_RATE) -> dict[str, Rendered]:
+           sample_rate: float = SAMPLE_RATE, realism: _realism.Realism = _realism.IDEAL) -> dict[str, Rendered]:
     """Render `scene` for each device with the dry `speech` ``[N]``; returns ``{name: Rendered}``.
 
     The noise gain comes from the first four mics of `reference` (default: the first device)
     and serves every device. Noise signals are `industrial_noise` of each source's kind and
     seed; a diffuse source mixes one independent signal per mic with the sinc coherence.
+    `realism` (`room.realism`) sets what the simulated hardware adds: the loudspeakers' responses and the
+    talker's level, the mics' true positions and the links' scattering, then per device what its unit records
+    (`room.realism.capture`: room tone, mic responses, self-noise, the converter) and, for the arm, its own
+    noise. The SNR rule is applied to the sources' images; the floors and the ego-noise come on top, at their
+    physical levels, in `noise`.
     """
     if not devices:
         raise ValueError("`devices` is empty; give at least one device to render.")
@@ -209,32 +299,47 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
     rir_length = int(np.ceil((0.05 + scene.rt60) * sample_rate))
     key = jax.random.PRNGKey(scene.seed)
     talker_axis = jnp.asarray(scene.talker.facing(), jnp.float32)
-    images = {}
-    for name, device in devices.items():
-        mics, patterns = device_geometry(device)
+    speech = jnp.asarray(dry_speech(speech, realism, sample_rate))
+    images, extras = {}, {}
+    for index, (name, device) in enumerate(devices.items()):
+        mics, patterns = device_geometry(device, realism=realism)
         k_speech, *k_noise = jax.random.split(key, 1 + len(scene.noises))
-        speech_image = render_images(room, jnp.asarray(scene.talker.position, jnp.float32), mics,
-                                     jnp.asarray(speech, jnp.float32), k_speech, rir_length, scene.order, scene.tail,
+        speech_image = render_images(room, jnp.asarray(scene.talker.position, jnp.float32), mics, speech,
+                                     k_speech, rir_length, scene.order, scene.tail,
                                      source_pattern=scene.talker.pattern, source_axis=talker_axis, **patterns)
         noise_image = jnp.zeros_like(speech_image)
         for source, k in zip(scene.noises, k_noise):
             if source.position is None:
                 signals = np.stack([industrial_noise(source.kind, n, source.seed * 1000 + c, sample_rate)
                                     for c in range(mics.shape[0])])
-                noise_image = noise_image + diffuse_noise(k, mics, n, sample_rate, signals=jnp.asarray(signals))
+                noise_image = noise_image + diffuse_noise(k, mics, n, sample_rate,
+                                                          signals=jnp.asarray(dry_noise(signals, realism)))
             else:
                 axis = jnp.asarray(source.facing(), jnp.float32)
-                signal = jnp.asarray(industrial_noise(source.kind, n, source.seed, sample_rate))
+                signal = jnp.asarray(dry_noise(industrial_noise(source.kind, n, source.seed, sample_rate), realism))
                 noise_image = noise_image + render_images(
                     room, jnp.asarray(source.position, jnp.float32), mics, signal, k, rir_length, scene.order,
                     scene.tail, source_pattern=source.pattern, source_axis=axis, **patterns)
-        images[name] = (np.asarray(speech_image), np.asarray(noise_image))
-    ref_speech, ref_noise = images[reference]
+        k_device = jax.random.fold_in(key, 1000 + index)
+        if realism.ego_noise and isinstance(device, ArmDevice):
+            extras[name] = _ego_noise_image(room, device, realism, jax.random.fold_in(k_device, 1), n, rir_length,
+                                            scene.order, scene.tail, mics, patterns, sample_rate)
+        images[name] = (np.asarray(speech_image), np.asarray(noise_image), mics, k_device)
+    ref_speech, ref_noise = images[reference][:2]
     if ref_speech.shape[0] < 4:
         raise ValueError(f"the reference device {reference!r} has {ref_speech.shape[0]} mics; the SNR rule needs "
                          "its first four (sub-array A).")
     gain = noise_gain(ref_speech[:4], ref_noise[:4], scene.snr_db)
-    return {name: Rendered(s + gain * b, s, gain * b, gain) for name, (s, b) in images.items()}
+    out = {}
+    for name, (s, b, mics, k_device) in images.items():
+        noise = gain * b + (np.asarray(extras[name]) if name in extras else 0.0)
+        if not realism.ideal:
+            device = devices[name]
+            s, noise = (np.asarray(x) for x in _realism.capture(
+                realism, device_unit(device, realism), k_device, jnp.asarray(s), jnp.asarray(noise, jnp.float32),
+                mics, sample_rate, shotgun=isinstance(device, ShotgunMic)))
+        out[name] = Rendered(s + noise, s, noise, gain)
+    return out
 
 
 class TestCase(NamedTuple):

@@ -37,7 +37,7 @@ PROG = "armear run"
 CONFIRM_WORD = "MOVE"
 ENVIRONMENT_KEYS = ("table_z", "floor_z", "room_min", "room_max", "workspace_radius")
 NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")  # room.NOISE_TYPES
-SIM_ONLY = ("seed", "snr", "noise", "talker_doa", "noise_doa")
+SIM_ONLY = ("seed", "snr", "noise", "talker_doa", "noise_doa", "realism")
 REAL_ONLY = ("execute", "yes", "seconds", "environment", "color_backend")
 
 
@@ -61,6 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.add_argument("--noise", choices=NOISES, default=None, help="industrial noise type (default: by seed)")
     sim.add_argument("--talker-doa", type=float, default=None, help="talker azimuth in degrees (default: by seed)")
     sim.add_argument("--noise-doa", type=float, default=None, help="noise azimuth in degrees (default: by seed)")
+    sim.add_argument("--realism", choices=("lab", "ideal"), default=None,
+                     help="simulated hardware: 'lab' (default; docs/realism.md) or 'ideal'")
     real = parser.add_argument_group("--backend real")
     real.add_argument("--execute", action="store_true",
                       help="really move the arm (default: dry run, recording and localising at the current pose)")
@@ -239,9 +241,13 @@ def _run_sim(args, reference) -> int:
     except RuntimeError as error:
         print(f"{PROG}: {error}")
         return 1
-    arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=seed)
+    from armear_jax.room.realism import realism_preset
+
+    realism = args.realism or "lab"
+    arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=seed,
+                                                           realism=realism_preset(realism))
     say(f"simulated room: talker at {setting.talker_doa:.0f} deg, {setting.noise} noise at "
-        f"{setting.noise_doa:.0f} deg, SNR {snr:g} dB, {args.masks} masks")
+        f"{setting.noise_doa:.0f} deg, SNR {snr:g} dB, {args.masks} masks, {realism} realism")
     try:
         detector = _detector()
     except RuntimeError as error:
@@ -255,7 +261,7 @@ def _run_sim(args, reference) -> int:
     final = second if second is not None else first
     truth_doa = P.talker_azimuth_deg(world.scene.talker.position)
     face = result.face
-    summary["scene"] = {"seed": seed, "snr_db": snr, "masks": args.masks, "noise": setting.noise,
+    summary["scene"] = {"seed": seed, "snr_db": snr, "masks": args.masks, "realism": realism, "noise": setting.noise,
                         "noise_doa_deg": setting.noise_doa, "talker_doa_deg": setting.talker_doa,
                         "utterances": [u.id for u in setting.utterances], "text": truth}
     summary["doa"] |= {"truth_deg": truth_doa,
@@ -556,7 +562,7 @@ def _report(s: dict) -> str:
     scene = s.get("scene")
     where = (f"Simulated room 5 x 5 x 2.75 m, RT60 0.4 s; talker 1.5 m away at {scene['talker_doa_deg']:.1f} deg; "
              f"{scene['noise']} noise at {scene['noise_doa_deg']:.1f} deg; SNR {scene['snr_db']:g} dB on sub-array A; "
-             f"{scene['masks']} masks; seed {scene['seed']}." if scene else
+             f"{scene['masks']} masks; {scene.get('realism', 'ideal')} realism; seed {scene['seed']}." if scene else
              f"The Gen3 at {s['arm']['ip']}; environment: {s['environment']['source']}.")
     truth = f" (truth {doa['truth_deg']:.1f}, error {doa['error_deg']:.1f} deg)" if "truth_deg" in doa else ""
     face_error = (f"; error {_fmt(None if face.get('error_m') is None else face['error_m'] * 100, ' cm')}"
