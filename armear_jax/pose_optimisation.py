@@ -51,6 +51,7 @@ from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose, clearances
 from armear_jax.beamforming import REFERENCE_MIC, mvdr_weights, predicted_distortion
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
+from armear_jax.room import realism as _realism
 from armear_jax.room.directivity import OMNI, Directivity
 from armear_jax.room.propagation import transfer_function
 from armear_jax.room.scattering import Scatterers
@@ -83,6 +84,9 @@ class PoseScene(eqx.Module):
       talker_pattern, noise_pattern: their `Directivity` (static; one pattern for all noises).
       freqs: the bins (Hz), a concrete tuple; order: image-source order; reference: the 0-based reference
         mic of the SDR proxy (default mic 16).
+      realism: the `room.Realism` the scene was built under: with its `scattering` the arm's links scatter the
+        direct paths and first-order images; its floors (capsule self-noise, room tone) are in `sensor`,
+        `floor` and `late_noise` at their physical levels.
     """
 
     room: Room
@@ -101,6 +105,7 @@ class PoseScene(eqx.Module):
     freqs: tuple[float, ...] = eqx.field(static=True)
     order: int = eqx.field(static=True)
     reference: int = eqx.field(static=True, default=REFERENCE_MIC)
+    realism: _realism.Realism = eqx.field(static=True, default=_realism.IDEAL)
 
 
 def _band_power(signal: np.ndarray, freqs, sample_rate: float) -> np.ndarray:
@@ -111,7 +116,8 @@ def _band_power(signal: np.ndarray, freqs, sample_rate: float) -> np.ndarray:
 
 
 def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES, order: int = 2,
-               floor_db: float = -30.0, sample_rate: float = SAMPLE_RATE, directivity: bool = False) -> PoseScene:
+               floor_db: float = -30.0, sample_rate: float = SAMPLE_RATE, directivity: bool = False,
+               realism: _realism.Realism = _realism.IDEAL) -> PoseScene:
     """A `PoseScene` from a `room.Scene` (talker, point noise sources, SNR on sub-array A).
 
     `speech` ``[N]`` gives the talker's spectrum (default: the shipped test utterances); each noise's
@@ -121,8 +127,12 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     sources with their patterns (the renderer's loudspeakers); off by default: it made the SINR optimisation
     about 4x slower (16 x 200 steps: 9.1 s against about 2 s) and did not change how well either proxy ranks
     rendered poses in `studies/pose_optimisation` (agreement 56 → 53 % and 47 → 47 %).
+    `realism` (`room.Realism`) adds what can be known when planning: the links' scattering, the loudspeakers'
+    responses, the talker's absolute level and the physical floors (self-noise white, room tone diffuse); not the
+    unit's random mic errors, which no planner knows.
     """
     from armear_jax.arm.kinematics import build_arm, mic_positions
+    from armear_jax.room.scenes import dry_noise, dry_speech
     from armear_jax.arm.poses import named_pose
     from armear_jax.room.industrial import industrial_noise
 
@@ -142,14 +152,17 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     noises = f32([n.position for n in scene.noises]).reshape(-1, 3)
     noise_axes = f32([n.facing() for n in scene.noises]).reshape(-1, 3)
     talker_pattern, noise_pattern = (scene.talker.pattern, scene.noises[0].pattern) if directivity else (OMNI, OMNI)
-    speech_psd = _band_power(speech, freqs, sample_rate)
-    noise_psd = np.stack([_band_power(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate), freqs,
-                                      sample_rate) for n in scene.noises])
-    array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
+    speech_psd = _band_power(dry_speech(speech, realism, sample_rate), freqs, sample_rate)
+    noise_psd = np.stack([_band_power(dry_noise(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate),
+                                                realism, sample_rate), freqs, sample_rate) for n in scene.noises])
+    arm = build_arm()
+    home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
+    array_a = home.mic_positions[:4]
+    links = {"scattering": _arm_scatterers(arm, home, jnp.float32)} if realism.scattering else {}
     h = np.asarray(transfer_function(room, talker, array_a, freqs, order, source_pattern=talker_pattern,
-                                     source_axis=talker_axis))  # [F, 4]
+                                     source_axis=talker_axis, **links))  # [F, 4]
     g = np.stack([np.asarray(transfer_function(room, p, array_a, freqs, order, source_pattern=noise_pattern,
-                                               source_axis=a)) for p, a in zip(noises, noise_axes)])  # [K, F, 4]
+                                               source_axis=a, **links)) for p, a in zip(noises, noise_axes)])
     speech_power = float(np.sum(speech_psd[:, None] * np.abs(h) ** 2))
     noise_power = float(np.sum(noise_psd[:, :, None] * np.abs(g) ** 2))
     noise_psd = noise_psd * speech_power / noise_power / 10 ** (scene.snr_db / 10)
@@ -157,9 +170,19 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     late = _diffuse_power(room)
     late_speech = late * _mean_square_gain(talker_pattern, freqs) * speech_psd
     late_noise = late * _mean_square_gain(noise_pattern, freqs) * np.sum(noise_psd, axis=0)
+    if realism.talker_level_dba_1m is not None:  # the floors are in Pa²/Hz: they need the absolute level
+        sensor = sensor + realism.mic_self_noise_psd
+        if realism.room_tone_rc is not None:
+            late_noise = late_noise + _realism.room_tone_psd(realism.room_tone_rc, np.asarray(freqs),
+                                                             realism.room_tone_f_min_hz)
     return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(sensor + late_noise), f32(sensor),
                      f32(late_speech), f32(late_noise), talker_axis, noise_axes, talker_pattern, noise_pattern,
-                     tuple(float(f) for f in freqs), int(order))
+                     tuple(float(f) for f in freqs), int(order), realism=realism)
+
+
+def _arm_scatterers(arm: ArmModel, frames, dtype, order: int = 1) -> Scatterers:
+    return Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
+                      jnp.asarray(arm.capsule_radius, dtype), order)
 
 
 def _mean_square_gain(pattern: Directivity, freqs) -> np.ndarray:
@@ -231,15 +254,14 @@ def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, scattering: bool =
     """A pose's predicted MVDR quality in dB for joint angles `q` ``[7]``; differentiable.
 
     `objective` "sinr": the speech-weighted mean narrow-band output SINR (rank-1 speech); "sdr": the
-    distortion-aware broadband SDR at the scene's reference mic (late speech modelled). `scattering` lets
-    the arm's own links at `q` scatter the direct paths and first-order images (`room.scattering`).
+    distortion-aware broadband SDR at the scene's reference mic (late speech modelled). `scattering` (or the
+    scene's `realism`) lets the arm's own links at `q` scatter the direct paths and first-order images
+    (`room.scattering`).
     """
     frames = forward_kinematics(arm, q)
     patterns = {}
-    if scattering:
-        dtype = scene.talker.dtype
-        patterns["scattering"] = Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
-                                            jnp.asarray(arm.capsule_radius, dtype))
+    if scattering or scene.realism.scattering:
+        patterns["scattering"] = _arm_scatterers(arm, frames, scene.talker.dtype)
     return proxy_of_positions(frames.mic_positions, scene, objective, **patterns)
 
 
@@ -273,8 +295,9 @@ class RenderedObjective(eqx.Module):
     """The second objective's inputs: `scene` (room, sources, noise levels), the dry talker signal
     `speech` ``[N]`` and the noise signals `noises` ``[K, N]`` (already at the paper's level), the RIR
     `length` and image `order`, and `keys` ``[R, 2]``: the PRNG keys of R fixed realisations of the diffuse
-    tail, over which the SI-SDR is averaged (None: images only). Deterministic, and differentiable in the mic
-    positions."""
+    tail, over which the SI-SDR is averaged (None: images only). The scene's `realism` adds the links'
+    scattering and the floors (self-noise, room tone: fixed realisations). Deterministic, and differentiable in
+    the mic positions."""
 
     scene: PoseScene
     speech: jax.Array
@@ -295,42 +318,59 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     only as well as another realisation would (`studies/pose_optimisation`): average several to aim at the
     expected SI-SDR.
     """
-    from armear_jax.arm.kinematics import build_arm, mic_positions
+    from armear_jax.arm.kinematics import build_arm
     from armear_jax.arm.poses import named_pose
     from armear_jax.room.industrial import industrial_noise
+    from armear_jax.room.scenes import dry_noise, dry_speech
 
     n = int(seconds * SAMPLE_RATE)
-    speech = jnp.asarray(np.asarray(speech, np.float32)[:n])
+    speech = np.asarray(speech, np.float32)[:n]
     if speech.shape[0] < n:
         raise ValueError(f"`speech` must have at least {n} samples ({seconds} s); got {speech.shape[0]}.")
-    noises = jnp.asarray(np.stack([industrial_noise(s.kind, n, s.seed) for s in world_scene.noises]), jnp.float32)
+    speech = jnp.asarray(dry_speech(speech, pose.realism))
+    noises = jnp.asarray(np.stack([dry_noise(industrial_noise(s.kind, n, s.seed), pose.realism)
+                                   for s in world_scene.noises]), jnp.float32)
     length = int(np.ceil((0.05 + world_scene.rt60) * SAMPLE_RATE)) if tail else int(0.2 * SAMPLE_RATE)
     if realisations < 1:
         raise ValueError(f"`realisations` must be at least 1; got {realisations}.")
     keys = jnp.stack([jax.random.PRNGKey(seed + r) for r in range(realisations)]) if tail else None
-    array_a = mic_positions(build_arm(), jnp.asarray(named_pose("home"), jnp.float32))[:4]
+    arm = build_arm()
+    home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
+    links = _arm_scatterers(arm, home, jnp.float32) if pose.realism.scattering else None
     unscaled = RenderedObjective(pose, speech, noises, keys, length, order)
-    speech_a, noise_a = (float(jnp.sum(x**2)) for x in _rendered_images(unscaled, array_a,
-                                                                          None if keys is None else keys[0]))
+    speech_a, noise_a = (float(jnp.sum(x[:4]**2)) for x in _rendered_images(  # no floors: the sources' SNR
+        unscaled, home.mic_positions, None if keys is None else keys[0], links, floors=False))
     gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
     return dataclasses.replace(unscaled, noises=noises * jnp.float32(gain))
 
 
-def _rendered_images(objective: RenderedObjective, mics: jax.Array, key: jax.Array | None) -> tuple[jax.Array,
-                                                                                                  jax.Array]:
+def _rendered_images(objective: RenderedObjective, mics: jax.Array, key: jax.Array | None,
+                     scattering: Scatterers | None = None, floors: bool = True) -> tuple[jax.Array, jax.Array]:
     """Speech and summed noise images ``[C, N]`` at mics ``[C, 3]`` for `objective`'s dry signals (the sources'
-    patterns; with a `key`, the tail's realisation split per source as `room.render` splits it)."""
+    patterns, the links' `scattering`; with a `key`, the tail's realisation split per source as `room.render`
+    splits it; with `floors`, the realism's self-noise and room tone in the noise)."""
     from armear_jax.room.propagation import convolve, room_impulse_response
 
     scene, tail = objective.scene, key is not None
     keys = jax.random.split(key, 1 + scene.noises.shape[0]) if tail else [None] * (1 + scene.noises.shape[0])
+    links = {} if scattering is None else {"scattering": scattering}
 
     def image(source, axis, pattern, signal, key):
         return convolve(signal, room_impulse_response(scene.room, source, mics, objective.length, objective.order,
-                                                      tail=tail, key=key, source_pattern=pattern, source_axis=axis))
+                                                      tail=tail, key=key, source_pattern=pattern, source_axis=axis,
+                                                      **links))
 
     noise = sum(image(p, a, scene.noise_pattern, x, k)
                 for p, a, x, k in zip(scene.noises, scene.noise_axes, objective.noises, keys[1:]))
+    realism = scene.realism
+    if floors and realism.talker_level_dba_1m is not None:
+        k_floor = jax.random.fold_in(jax.random.PRNGKey(0) if key is None else key, 7)
+        k_self, k_tone = jax.random.split(k_floor)
+        c, n = mics.shape[0], objective.speech.shape[0]
+        if realism.mic_self_noise_psd > 0:
+            noise = noise + _realism.self_noise(k_self, realism.mic_self_noise_psd, c, n, dtype=mics.dtype)
+        if realism.room_tone_rc is not None:
+            noise = noise + _realism.room_tone(k_tone, realism, mics, n)
     return image(scene.talker, scene.talker_axis, scene.talker_pattern, objective.speech, keys[0]), noise
 
 
@@ -342,28 +382,31 @@ def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective,
     oracle IRMs, Souden MVDR, SI-SDR against the speech image at the reference, averaged over the realisations):
     jit, vmap over poses and grad all apply.
     """
-    return rendered_si_sdr_of_positions(forward_kinematics(arm, q).mic_positions, objective, reference)
+    frames = forward_kinematics(arm, q)
+    links = _arm_scatterers(arm, frames, objective.speech.dtype) if objective.scene.realism.scattering else None
+    return rendered_si_sdr_of_positions(frames.mic_positions, objective, reference, links)
 
 
-def rendered_si_sdr_of_positions(mics: jax.Array, objective: RenderedObjective,
-                                 reference: int = REFERENCE_MIC) -> jax.Array:
-    """`rendered_si_sdr` for any omni mics ``[C, 3]`` (e.g. a fixed array), in dB (the mean over the tail's
-    realisations)."""
+def rendered_si_sdr_of_positions(mics: jax.Array, objective: RenderedObjective, reference: int = REFERENCE_MIC,
+                                 scattering: Scatterers | None = None) -> jax.Array:
+    """`rendered_si_sdr` for any omni mics ``[C, 3]`` (e.g. a fixed array; `scattering` the bodies around them),
+    in dB (the mean over the tail's realisations)."""
     mics = mics.astype(objective.speech.dtype)
     if objective.keys is None:
-        return _rendered_si_sdr_once(mics, objective, None, reference)
-    return jnp.mean(jax.vmap(lambda key: _rendered_si_sdr_once(mics, objective, key, reference))(objective.keys))
+        return _rendered_si_sdr_once(mics, objective, None, reference, scattering)
+    return jnp.mean(jax.vmap(lambda key: _rendered_si_sdr_once(mics, objective, key, reference, scattering))(
+        objective.keys))
 
 
 def _rendered_si_sdr_once(mics: jax.Array, objective: RenderedObjective, key: jax.Array | None,
-                          reference: int) -> jax.Array:
+                          reference: int, scattering: Scatterers | None = None) -> jax.Array:
     from armear_jax.beamforming import apply_weights
     from armear_jax.covariance import masked_scms
     from armear_jax.masks import ideal_ratio_mask
     from armear_jax.metrics import si_sdr
     from armear_jax.stft import istft, stft
 
-    speech, noise = _rendered_images(objective, mics, key)
+    speech, noise = _rendered_images(objective, mics, key, scattering)
     spec_x, spec_b = stft(speech), stft(noise)
     spec_y = spec_x + spec_b
     phi_xx, phi_bb = masked_scms(spec_y, ideal_ratio_mask(spec_x, spec_b))

@@ -272,3 +272,28 @@ def test_reference_selection_summary_scores_each_strategy_at_its_pick(tmp_path):
     assert "| estimated output SNR (Erdogan) | 2.75 |" in text  # (2 * 1 + 3 * 3) / 4, duration-weighted
     assert "| fixed mic 16 (the paper) | -1.00 [-1.00, -1.00] |" in text and "mic 16 in 100 %" in text
     assert (tmp_path / "si_sdr_vs_snr.png").stat().st_size > 5_000
+
+
+def test_realism_claim_refuses_a_folder_of_the_other_preset(tmp_path):
+    import json
+
+    from studies import _realism
+    from studies.min_wer import run as min_wer
+    from studies.overall import run as overall
+    from studies.reference_selection import run as ref_study
+
+    assert _realism.results_dir(tmp_path, "quick", "ideal") == tmp_path / "results" / "quick"
+    assert _realism.results_dir(tmp_path, "quick", "lab") == tmp_path / "results" / "quick-lab"
+    assert ref_study.results_dir("ideal").name == "results" and ref_study.results_dir("lab").name == "results-lab"
+    lab = _realism.claim(tmp_path, "lab")
+    assert not lab.ideal and json.loads((tmp_path / _realism.MARKER).read_text())["preset"] == "lab"
+    assert _realism.claim(tmp_path, "lab") == lab  # the same preset resumes
+    with pytest.raises(ValueError, match="realism 'lab'"):
+        _realism.claim(tmp_path, "ideal")
+    # each study claims its folder before any work: a lab folder is refused under ideal (and vice versa)
+    for start in (lambda: min_wer.run("quick", tmp_path, realism="ideal"),
+                  lambda: overall.run("quick", tmp_path, realism="ideal"),
+                  lambda: ref_study.run(tmp_path, realism="ideal")):
+        with pytest.raises(ValueError, match="realism 'lab'"):
+            start()
+    assert not (tmp_path / "results.csv").exists()

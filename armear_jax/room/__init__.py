@@ -50,6 +50,10 @@ from armear_jax.room.scenes import TestCase as TestCase
 from armear_jax.room.scenes import case_scene as case_scene
 from armear_jax.room.scenes import arm_scatterers as arm_scatterers
 from armear_jax.room.scenes import device_geometry as device_geometry
+from armear_jax.room.scenes import device_unit as device_unit
+from armear_jax.room.scenes import dry_noise as dry_noise
+from armear_jax.room.scenes import dry_speech as dry_speech
+from armear_jax.room.scenes import record as record
 from armear_jax.room.scenes import enhancement_grid as enhancement_grid
 from armear_jax.room.scenes import noise_gain as noise_gain
 from armear_jax.room.scenes import overall_grid as overall_grid
@@ -57,3 +61,7 @@ from armear_jax.room.scenes import render as render
 from armear_jax.room.scenes import render_images as render_images
 from armear_jax.room.scenes import square_array as square_array
 from armear_jax.room.scenes import ssl_grid as ssl_grid
+from armear_jax.room.realism import IDEAL as IDEAL
+from armear_jax.room.realism import LAB as LAB
+from armear_jax.room.realism import Realism as Realism
+from armear_jax.room.realism import realism_preset as realism_preset

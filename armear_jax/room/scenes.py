@@ -32,7 +32,7 @@ from armear_jax.stft import SAMPLE_RATE
 
 __all__ = [
     "Talker", "NoiseSource", "Scene", "ArmDevice", "FixedArray", "ShotgunMic", "Rendered",
-    "device_geometry", "device_unit", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
+    "device_geometry", "device_unit", "record", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
     "TestCase", "ssl_grid", "enhancement_grid", "overall_grid", "case_scene",
     "SSL_SPEECH_DOAS", "NOISE_DOAS", "ENHANCEMENT_SPEECH_DOAS", "OVERALL_DOA_PAIRS", "SNRS_DB",
 ]
@@ -226,6 +226,19 @@ def dry_noise(signal: np.ndarray, realism: _realism.Realism = _realism.IDEAL,
     return np.asarray(out).reshape(signal.shape)
 
 
+def record(device, speech: np.ndarray, noise: np.ndarray, key: jax.Array,
+           realism: _realism.Realism = _realism.IDEAL, sample_rate: float = SAMPLE_RATE) -> tuple[np.ndarray, np.ndarray]:
+    """What `device` records of the pressure images `speech` and `noise` ``[C, N]`` (Pa, the noise already at its
+    SNR): ``(speech_rec, noise_rec)`` by `room.realism.capture` with the device's unit and true mic positions;
+    the inputs unchanged under an ideal `realism`."""
+    if realism.ideal:
+        return np.asarray(speech), np.asarray(noise)
+    mics, _ = device_geometry(device, realism=realism)
+    out = _realism.capture(realism, device_unit(device, realism), key, jnp.asarray(speech, jnp.float32),
+                           jnp.asarray(noise, jnp.float32), mics, sample_rate, shotgun=isinstance(device, ShotgunMic))
+    return tuple(np.asarray(x) for x in out)
+
+
 def _ego_noise_image(room: Room, device: ArmDevice, realism: _realism.Realism, key, n: int, rir_length: int,
                      order: int, tail: bool, mics: jax.Array, patterns: dict, sample_rate: float) -> jax.Array:
     """The arm's own noise ``[C, N]`` while it holds `device.q`: sources at the 7 joints and the base
@@ -333,11 +346,7 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
     out = {}
     for name, (s, b, mics, k_device) in images.items():
         noise = gain * b + (np.asarray(extras[name]) if name in extras else 0.0)
-        if not realism.ideal:
-            device = devices[name]
-            s, noise = (np.asarray(x) for x in _realism.capture(
-                realism, device_unit(device, realism), k_device, jnp.asarray(s), jnp.asarray(noise, jnp.float32),
-                mics, sample_rate, shotgun=isinstance(device, ShotgunMic)))
+        s, noise = record(devices[name], s, noise, k_device, realism, sample_rate)
         out[name] = Rendered(s + noise, s, noise, gain)
     return out
 

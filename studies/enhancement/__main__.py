@@ -1,4 +1,5 @@
-"""python -m studies.enhancement --grid quick|paper [--out DIR] [--no-asr] [--batch 20] [--limit N]
+"""python -m studies.enhancement --grid quick|paper [--realism lab|ideal] [--out DIR] [--no-asr] [--batch 20]
+[--limit N]
 
 Runs (or resumes) the enhancement experiment, then writes summary.md and its plots."""
 
@@ -6,6 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
+from studies import _realism
 from studies.enhancement.run import GRIDS, run
 from studies.enhancement.summary import summarise
 
@@ -14,13 +16,15 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.enhancement", description=__doc__)
     parser.add_argument("--grid", choices=GRIDS, default="quick")
-    parser.add_argument("--out", type=Path, default=None, help="default studies/enhancement/results/GRID")
+    _realism.add_argument(parser)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="default studies/enhancement/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
     parser.add_argument("--batch", type=int, default=20, help="mixtures per jitted call (GPU: 40-80)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
     args = parser.parse_args()
-    out = args.out or Path(__file__).parent / "results" / args.grid
-    path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit)
+    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit, realism=args.realism)
     print(summarise(path, out))
 
 

@@ -76,13 +76,15 @@ def segment_speech(segment: int) -> tuple[np.ndarray, str]:
 class Renderer:
     """The devices for each speech DoA and the image of every source at every device, ``[C, N]`` each."""
 
-    def __init__(self, segments=(0, 1, 2, 3)):
+    def __init__(self, segments=(0, 1, 2, 3), realism=None):
         from armear_jax import arm as A
         from armear_jax import room as R
 
         self.A, self.R = A, R
+        self.realism = R.IDEAL if realism is None else realism
         self.model = A.build_arm()
         self.speech = {k: segment_speech(k) for k in segments}
+        self.dry = {k: R.dry_speech(signal, self.realism) for k, (signal, _) in self.speech.items()}
         self.n = max(len(s) for s, _ in self.speech.values())
         self.rir_length = int(np.ceil((0.05 + 0.4) * 16000))
         self.room = R.Scene(R.Talker((1.0, 0.0, 0.0)), ()).room()
@@ -120,7 +122,7 @@ class Renderer:
         import jax
         import jax.numpy as jnp
 
-        mics, patterns = self.R.device_geometry(device)
+        mics, patterns = self.R.device_geometry(device, realism=self.realism)  # as built: true mics, links
         image = self.R.render_images(self.room, jnp.asarray(position, jnp.float32), mics,
                                      jnp.asarray(signal, jnp.float32), jax.random.PRNGKey(key), self.rir_length,
                                      6, True, source_pattern=self.R.LOUDSPEAKER,
@@ -135,7 +137,7 @@ class Renderer:
                 self._speech_images.clear()  # one speech DoA (its segments) at a time
             position = self.face(speech_doa)
             padded = np.zeros(self.n, np.float32)
-            padded[: len(self.speech[segment][0])] = self.speech[segment][0]
+            padded[: len(self.dry[segment])] = self.dry[segment]
             axis = self.R.Talker(tuple(position)).facing()  # toward the base
             self._speech_images[key] = {name: self._image(device, position, padded, axis, 1 + int(speech_doa))
                                         for name, device in self.devices(speech_doa).items()}
@@ -144,10 +146,16 @@ class Renderer:
     def noise_images(self, speech_doa: float, noise_doa: float, noise: str) -> dict[str, np.ndarray]:
         """The noise loudspeaker's image at every device (one noise segment per type): ``{name: [C, N]}``."""
         position = np.asarray(self.R.position_from_doa(noise_doa, NOISE_DISTANCE, NOISE_HEIGHT), float)
-        signal = self.R.industrial_noise(noise, self.n, 0)
+        signal = self.R.dry_noise(self.R.industrial_noise(noise, self.n, 0), self.realism)
         axis = self.R.NoiseSource(noise, tuple(position)).facing()
         return {name: self._image(device, position, signal, axis, 1000 + int(noise_doa) * 7 + NOISES.index(noise))
                 for name, device in self.devices(speech_doa).items()}
+
+    def record(self, device: str, speech_doa: float, speech: np.ndarray, noise: np.ndarray, key: int):
+        """What `device` records of one mixture's images (`room.record`: floors, mic errors, converter)."""
+        import jax
+
+        return self.R.record(self.devices(speech_doa)[device], speech, noise, jax.random.PRNGKey(key), self.realism)
 
 
 class Enhancer:
@@ -222,8 +230,13 @@ def mixtures(renderer: Renderer, group: Group, segments, snrs) -> list[Mixture]:
         cut = {name: np.concatenate([b[:, :length], np.zeros_like(b[:, length:])], axis=1) for name, b in noise.items()}
         for snr in snrs:
             gain = np.float32(noise_gain(speech["optim"][:4, :length], noise["optim"][:4, :length], snr))
-            for device in DEVICES:
-                out.append(Mixture(segment, snr, device, speech[device], gain * cut[device], length, text))
+            for index, device in enumerate(DEVICES):
+                key = (int(group.speech_doa) * 7919 + int(group.noise_doa) * 104729 + NOISES.index(group.noise) * 13
+                       + segment * 1009 + int(snr + 20) * 31 + index) % (2**31)
+                x, b = renderer.record(device, group.speech_doa, speech[device], gain * cut[device], key)
+                b = np.concatenate([b[:, :length], np.zeros_like(b[:, length:])], axis=1)  # floors end with the clip
+                x = np.concatenate([x[:, :length], np.zeros_like(x[:, length:])], axis=1)
+                out.append(Mixture(segment, snr, device, x, b, length, text))
     return out
 
 
@@ -236,8 +249,8 @@ def _si_sdr(estimate: np.ndarray, reference: np.ndarray) -> float:
 class Study:
     """The renders, the enhancer and (optionally) Whisper, built once per run."""
 
-    def __init__(self, asr: bool, segments=(0, 1, 2, 3), batch: int = 20):
-        self.renderer = Renderer(segments)
+    def __init__(self, asr: bool, segments=(0, 1, 2, 3), batch: int = 20, realism=None):
+        self.renderer = Renderer(segments, realism)
         self.enhancer = Enhancer()
         self.batch = batch
         self.transcriber = None
@@ -347,12 +360,16 @@ def run_groups(todo: list[Group], done, work) -> None:
               f"ETA {elapsed / ran * (len(todo) - k - 1) / 60:.1f} min)", flush=True)
 
 
-def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | None = None) -> Path:
-    """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
+def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | None = None,
+        realism: str = "lab") -> Path:
+    """Run (or resume) `grid` under the `realism` preset, writing ``out/results.csv``; returns its path."""
+    from studies._realism import claim
     from studies._store import ResultStore
 
+    preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo = groups(grid)[:limit]
-    study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch)
+    study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
+                  realism=preset)
     run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))
     return store.path

@@ -42,13 +42,17 @@ def run_group(study: E.Study, group: E.Group, store, masks) -> int:
     return E._finish(study, store, rows, clips)
 
 
-def run(grid: str, out: Path, batch: int = 10, limit: int | None = None) -> Path:
-    """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
+def run(grid: str, out: Path, batch: int = 10, limit: int | None = None, realism: str = "lab") -> Path:
+    """Run (or resume) `grid` under the `realism` preset (`studies._realism`), writing ``out/results.csv``;
+    returns its path."""
+    from studies._realism import claim
     from studies._store import ResultStore
 
+    preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo, masks = GRIDS[grid]["groups"]()[:limit], GRIDS[grid]["masks"]
-    study = E.Study(E._asr_available(True), segments=sorted({s for g in todo for s in g.segments}), batch=batch)
+    study = E.Study(E._asr_available(True), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
+                    realism=preset)
     if study.transcriber is None:
         raise SystemExit("the minimum-WER study needs Whisper: pip install -e '.[asr]' and armear fetch-models")
 

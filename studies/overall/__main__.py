@@ -1,4 +1,4 @@
-"""python -m studies.overall --grid quick|paper [--out DIR] [--limit N]
+"""python -m studies.overall --grid quick|paper [--realism lab|ideal] [--out DIR] [--limit N]
 
 Runs (or resumes) the whole pipeline over the paper's six configurations, then writes summary.md and plots."""
 
@@ -6,6 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
+from studies import _realism
 from studies.overall.run import GRIDS, run
 from studies.overall.summary import summarise
 
@@ -15,11 +16,13 @@ def main() -> None:
     os.environ.setdefault("GLOG_minloglevel", "2")
     parser = argparse.ArgumentParser(prog="python -m studies.overall", description=__doc__)
     parser.add_argument("--grid", choices=GRIDS, default="quick")
-    parser.add_argument("--out", type=Path, default=None, help="default studies/overall/results/GRID")
+    _realism.add_argument(parser)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="default studies/overall/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--limit", type=int, default=None, help="only the first N runs")
     args = parser.parse_args()
-    out = args.out or Path(__file__).parent / "results" / args.grid
-    print(summarise(run(args.grid, out, args.limit), out))
+    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    print(summarise(run(args.grid, out, args.limit, realism=args.realism), out))
 
 
 if __name__ == "__main__":

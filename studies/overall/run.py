@@ -7,7 +7,8 @@ loudspeaker 2 m away, 5 x 5 x 2.75 m room, RT60 0.4 s) serves the microphones, t
 finds the face with MediaPipe and depth, plans and executes the listening pose, records again, and enhances
 (DNN-mask MVDR, mic 16). As in the paper, the speech and noise are also recorded separately at the
 listening pose for the evaluation: the input SI-SDR and WER are mic 16's at the same pose (unprocessed), the
-output's are the MVDR's. Whisper base transcribes both.
+output's are the MVDR's. Whisper base transcribes both. `--realism` (`studies._realism`) sets the simulated
+hardware the microphones record through (`simulation.simulated_backends`).
 """
 
 from __future__ import annotations
@@ -42,13 +43,16 @@ GRIDS = ("quick", "paper")
 
 
 class Study:
-    """The masker, the face detector and Whisper, built once per run."""
+    """The masker, the face detector and Whisper, built once per run; `realism` (a `room.realism.Realism`,
+    None = ideal) is the simulated hardware of every case."""
 
-    def __init__(self):
+    def __init__(self, realism=None):
         from armear_jax import pipeline as P
         from armear_jax.asr import Transcriber
+        from armear_jax.room.realism import IDEAL
         from armear_jax.vision import FaceDetector
 
+        self.realism = IDEAL if realism is None else realism
         self.masker = P.dnn_masker()
         self.transcriber = Transcriber()
         self.detector = FaceDetector()
@@ -71,7 +75,8 @@ class Study:
         seed = number * 100 + segment
         world = S.make_world(speech_doa, noise_doa, noise, snr, seed=seed)
         config = P.PipelineConfig(environment=world.environment)
-        arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=seed)
+        arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=seed,
+                                                              realism=self.realism)
         with camera:
             result = P.run_pipeline(arm, microphones, camera, self.detector, model, self.masker, config,
                                     self.transcriber)
@@ -99,16 +104,18 @@ class Study:
             input_text=said, output_text=result.transcript)
 
 
-def run(grid: str, out: Path, limit: int | None = None) -> Path:
-    """Run (or resume) `grid`, writing ``out/results.csv``; returns its path."""
+def run(grid: str, out: Path, limit: int | None = None, realism: str = "lab") -> Path:
+    """Run (or resume) `grid` under the `realism` preset, writing ``out/results.csv``; returns its path."""
+    from studies._realism import claim
     from studies._store import ResultStore
 
+    preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo = [c for c in cases(grid)[:limit] if not store.done(*c)]
     print(f"{len(todo)} pipeline runs to do ({len(cases(grid)[:limit]) - len(todo)} done earlier)", flush=True)
     if not todo:
         return store.path
-    study = Study()
+    study = Study(preset)
     start = time.perf_counter()
     try:
         for k, case in enumerate(todo):

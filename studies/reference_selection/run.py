@@ -4,10 +4,13 @@ For each wide-grid geometry of ``studies/pose_optimisation`` (its recorded SINR-
 re-optimised) and each SNR: the DNN-mask MVDR with every one of the 16 mics as reference, its SI-SDR against that
 mic's speech image, and the picks of `select_reference` by estimated output SNR ("snr", Erdogan et al. 2016) and by
 estimated SDR against each reference's image ("sdr"). One CSV row per (geometry, SNR): resumable, like every study.
+`--realism` (`studies._realism`) sets the simulated hardware of the renders at those poses (the poses themselves
+are the pose study's, as recorded).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -23,8 +26,15 @@ POSES = Path(pose_study.__file__).parent / "results" / "wide" / "results.csv"
 DEVICE = "optim"  # the pose study's SINR-gradient pose, whose reference rows this run can be checked against
 
 
-def run(out: Path, poses: Path = POSES, limit: int | None = None) -> Path:
-    """Measure every geometry of the pose study's wide grid (or the first `limit`) into ``out/results.csv``."""
+def results_dir(realism: str) -> Path:
+    """``results`` under `ideal` (the folder the README cites), ``results-lab`` under `lab`."""
+    here = Path(__file__).parent
+    return here / ("results" if realism == "ideal" else f"results-{realism}")
+
+
+def run(out: Path, poses: Path = POSES, limit: int | None = None, realism: str = "lab") -> Path:
+    """Measure every geometry of the pose study's wide grid (or the first `limit`) under the `realism` preset into
+    ``out/results.csv``."""
     import jax
     import jax.numpy as jnp
 
@@ -32,7 +42,9 @@ def run(out: Path, poses: Path = POSES, limit: int | None = None) -> Path:
     from armear_jax import pipeline as P
     from armear_jax import room as R
     from armear_jax import simulation as S
+    from studies._realism import claim
 
+    preset = claim(out, realism)
     recorded = load(poses)
     store = ResultStore(out / "results.csv", FIELDS, key_size=2)
     study = pose_study.Study(asr=False)
@@ -52,10 +64,19 @@ def run(out: Path, poses: Path = POSES, limit: int | None = None) -> Path:
         world = S.make_world(g.talker_doa, g.noise_doa, g.noise, 0.0, seed=g.index, talker_distance=g.distance,
                              face_height=g.face_height)
         speech, _ = study.speech(g)
-        image = R.render(world.scene, {DEVICE: R.ArmDevice(tuple(chosen[DEVICE]))}, speech, reference=DEVICE)[DEVICE]
+        device = {DEVICE: R.ArmDevice(tuple(chosen[DEVICE]))}
+
+        def render(snr):  # same seeds at every SNR: the same sources, room and (under `lab`) unit
+            scene = dataclasses.replace(world.scene, snr_db=snr)
+            return R.render(scene, device, speech, reference=DEVICE, realism=preset)[DEVICE]
+
+        # ideal: the noise image scales with the SNR, so one render at 0 dB serves every SNR; otherwise the
+        # floors and the arm's noise keep their physical levels and the converter comes last: one render per SNR
+        at_0db = render(0.0) if preset.ideal else None
         rows = []
         for snr in snrs:
-            noise = image.noise * np.float32(10 ** (-snr / 20))
+            image = render(snr) if at_0db is None else at_0db
+            noise = image.noise if at_0db is None else at_0db.noise * np.float32(10 ** (-snr / 20))
             mixture = image.speech + noise
             spectrum = aj.stft(jnp.asarray(mixture))
             masks = study.masker(P.Recording(mixture, np.zeros(7), image.speech, noise), spectrum)

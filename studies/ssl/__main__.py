@@ -1,4 +1,4 @@
-"""python -m studies.ssl --grid quick|paper [--out DIR] [--batch 16]
+"""python -m studies.ssl --grid quick|paper [--realism lab|ideal] [--out DIR] [--batch 16]
 
 Runs (or resumes) the SSL experiment, then writes summary.md and ssl_vs_snr.png."""
 
@@ -6,6 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
+from studies import _realism
 from studies.ssl.run import GRIDS, run
 from studies.ssl.summary import summarise
 
@@ -14,11 +15,13 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.ssl", description=__doc__)
     parser.add_argument("--grid", choices=sorted(GRIDS), default="quick")
-    parser.add_argument("--out", type=Path, default=None, help="default studies/ssl/results/GRID")
+    _realism.add_argument(parser)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="default studies/ssl/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--batch", type=int, default=16, help="mixtures per jitted call (GPU: 64-256)")
     args = parser.parse_args()
-    out = args.out or Path(__file__).parent / "results" / args.grid
-    print(summarise(run(args.grid, out, args.batch), out))
+    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    print(summarise(run(args.grid, out, args.batch, realism=args.realism), out))
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ def _error(estimate, truth):
 class Images:
     """Speech and noise images at the Stat. 1 mics, rendered once per source position and kind."""
 
-    def __init__(self, seed: int = 0):
+    def __init__(self, seed: int = 0, realism=None):
         import jax.numpy as jnp
 
         from armear_jax import arm as A
@@ -52,11 +52,13 @@ class Images:
 
         self.model = A.build_arm()
         self.q = A.named_pose("stat_1")
-        self.mics = A.mic_positions(self.model, jnp.asarray(self.q, jnp.float32))
+        self.mics = A.mic_positions(self.model, jnp.asarray(self.q, jnp.float32))  # nominal: what SSL steers with
+        self.device = R.ArmDevice(tuple(map(float, self.q)))
+        self.realism = R.IDEAL if realism is None else realism
         utterances = [u for u in D.embedded_speech("test") if u.voice == "flite:rms"]
         speech = np.concatenate([u.load() for u in utterances[:3]])
         self.n = int(SECONDS * 16000)
-        self.speech = speech[: self.n]
+        self.speech = R.dry_speech(speech[: self.n], self.realism)
         self.seed = seed
         self._cache: dict = {}
         self.R = R
@@ -70,10 +72,17 @@ class Images:
         room = scene.room()
         axis = jnp.asarray(scene.talker.facing(), jnp.float32)
         length = int(np.ceil((0.05 + scene.rt60) * 16000))
-        image = R.render_images(room, jnp.asarray(position, jnp.float32), self.mics, jnp.asarray(signal, jnp.float32),
+        mics, patterns = R.device_geometry(self.device, realism=self.realism)  # as built: true positions, links
+        image = R.render_images(room, jnp.asarray(position, jnp.float32), mics, jnp.asarray(signal, jnp.float32),
                                 jax.random.PRNGKey(key), length, scene.order, scene.tail,
-                                source_pattern=R.LOUDSPEAKER, source_axis=axis)
+                                source_pattern=R.LOUDSPEAKER, source_axis=axis, **patterns)
         return np.asarray(image)
+
+    def record(self, speech: np.ndarray, noise: np.ndarray, case_key: int) -> tuple[np.ndarray, np.ndarray]:
+        """What the 16 mics record of a mixture's images (`room.record`: floors, mic errors, converter)."""
+        import jax
+
+        return self.R.record(self.device, speech, noise, jax.random.PRNGKey(case_key), self.realism)
 
     def speech_image(self, doa: float) -> np.ndarray:
         key = ("speech", doa)
@@ -86,7 +95,7 @@ class Images:
         key = ("noise", doa, kind)
         if key not in self._cache:
             position = self.R.position_from_doa(doa, 2.0, 0.25)
-            signal = self.R.industrial_noise(kind, self.n, self.seed)
+            signal = self.R.dry_noise(self.R.industrial_noise(kind, self.n, self.seed), self.realism)
             self._cache[key] = self._render(position, signal, 1000 + int(doa) * 7 + NOISES.index(kind))
         return self._cache[key]
 
@@ -173,17 +182,19 @@ def cases(grid: str):
                     yield s, d, kind, snr
 
 
-def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
-    """Run (or resume) the grid; one CSV row per mixture and mask kind."""
+def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab") -> Path:
+    """Run (or resume) the grid under the `realism` preset; one CSV row per mixture and mask kind."""
     import jax
     from functools import partial
 
     from armear_jax import mask_net
     from armear_jax.room.scenes import noise_gain
+    from studies._realism import claim
     from studies._store import ResultStore
 
+    preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=5)
-    images = Images()
+    images = Images(realism=preset)
     config, variables = mask_net.load_mask_net(backend="scan")  # see SCAN_ONLY
     predict = jax.jit(partial(mask_net.predict_masks, config))
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
@@ -202,11 +213,12 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn")) -> Path:
                 speech, noise, use_pra = [], [], []
                 for (s, d, noise_kind, snr), _ in part:
                     use_pra.append(kind == "oracle" and rank[(s, d, noise_kind, snr)] % every == 0)
-                    x = images.speech_image(s)[:8]
-                    b = images.noise_image(d, noise_kind)[:8]
+                    x = images.speech_image(s)
+                    b = images.noise_image(d, noise_kind)
                     gain = noise_gain(x[:4], b[:4], snr)
-                    speech.append(x)
-                    noise.append(gain * b)
+                    x, b = images.record(x, gain * b, rank[(s, d, noise_kind, snr)])  # the same per mask kind
+                    speech.append(x[:8])
+                    noise.append(b[:8])
                 w, p, r = localise(np.stack(speech), np.stack(noise), kind, np.array(use_pra))
                 for i, ((s, d, noise_kind, snr), _) in enumerate(part):
                     truth = s % 360

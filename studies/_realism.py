@@ -1,0 +1,49 @@
+"""The `--realism` switch every study shares: the preset, where its results go, and a marker that keeps one
+results folder to one preset (a resumed run never mixes rows of `ideal` and `lab`)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+PRESETS = ("lab", "ideal")
+MARKER = "realism.json"
+
+
+def add_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--realism", choices=PRESETS, default="lab",
+                        help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors, "
+                             "converter, loudspeakers; docs/realism.md) or 'ideal' (free-field point mics)")
+
+
+def results_dir(study_dir: Path, grid: str, realism: str) -> Path:
+    """``results/GRID`` under `ideal` (the folders the READMEs cite), ``results/GRID-lab`` under `lab`."""
+    return Path(study_dir) / "results" / (grid if realism == "ideal" else f"{grid}-{realism}")
+
+
+def claim(out: Path, realism: str):
+    """The `Realism` of preset `realism`, after checking (or writing, atomically) `out`/realism.json: a folder
+    started under another preset or other parameters raises ValueError instead of being resumed."""
+    from armear_jax.room.realism import realism_preset
+
+    preset = realism_preset(realism)
+    record = {"preset": realism, "parameters": dataclasses.asdict(preset)}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / MARKER
+    if not marker.exists() and realism != "ideal" and any(out.glob("*.csv")):
+        raise ValueError(f"{out} holds results written before the realism switch existed (they are 'ideal'); "
+                         f"use another --out for {realism!r}.")
+    if marker.exists():
+        found = json.loads(marker.read_text())
+        if found != record:
+            raise ValueError(f"{out} holds results of realism {found.get('preset')!r} with other parameters than "
+                             f"{realism!r} now has; use another --out or delete the folder to start again.")
+    else:
+        tmp = marker.with_suffix(".tmp")
+        tmp.write_text(json.dumps(record, indent=2))
+        os.replace(tmp, marker)
+    return preset
