@@ -9,19 +9,23 @@ import json
 import os
 from pathlib import Path
 
-PRESETS = ("lab", "ideal")
+from armear_jax.room.realism import preset_names
+
+PRESETS = ("lab", *(name for name in preset_names() if name != "lab"))
 MARKER = "realism.json"
 
 
 def add_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realism", choices=PRESETS, default="lab",
                         help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors, "
-                             "converter, loudspeakers; docs/realism.md) or 'ideal' (free-field point mics)")
+                             "converter, loudspeakers; docs/realism.md), 'ideal' (free-field point mics) or "
+                             "'ideal+EFFECT', one effect alone (a sensitivity study)")
 
 
 def results_dir(study_dir: Path, grid: str, realism: str) -> Path:
-    """``results/GRID`` under `ideal` (the folders the READMEs cite), ``results/GRID-lab`` under `lab`."""
-    return Path(study_dir) / "results" / (grid if realism == "ideal" else f"{grid}-{realism}")
+    """``results/GRID`` under `ideal` (the folders the READMEs cite), ``results/GRID-lab`` under `lab`,
+    ``results/GRID-ideal-plus-EFFECT`` for one effect alone."""
+    return Path(study_dir) / "results" / (grid if realism == "ideal" else f"{grid}-{realism.replace('+', '-plus-')}")
 
 
 def claim(out: Path, realism: str):

@@ -54,6 +54,7 @@ from armear_jax.room.scenes import device_unit as device_unit
 from armear_jax.room.scenes import dry_noise as dry_noise
 from armear_jax.room.scenes import dry_speech as dry_speech
 from armear_jax.room.scenes import record as record
+from armear_jax.room.scenes import ego_noise_image as ego_noise_image
 from armear_jax.room.scenes import enhancement_grid as enhancement_grid
 from armear_jax.room.scenes import noise_gain as noise_gain
 from armear_jax.room.scenes import overall_grid as overall_grid

@@ -35,6 +35,7 @@ __all__ = [
     "PRESETS",
     "EFFECTS",
     "realism_preset",
+    "preset_names",
     "with_only",
     "P_REF",
     "GEN3_JOINT_SPEED_LIMITS",
@@ -206,10 +207,17 @@ EFFECTS = tuple(_GROUPS)
 
 
 def realism_preset(name: str) -> Realism:
-    """The preset called `name` (``"ideal"`` or ``"lab"``)."""
+    """The preset called `name`: ``"ideal"``, ``"lab"``, or ``"ideal+EFFECT"`` (`with_only`, one of `EFFECTS`)."""
+    if name.startswith("ideal+") and name[len("ideal+"):] in _GROUPS:
+        return with_only(name[len("ideal+"):])
     if name not in PRESETS:
-        raise ValueError(f"Unknown realism preset {name!r}; expected one of {sorted(PRESETS)}.")
+        raise ValueError(f"Unknown realism preset {name!r}; expected one of {preset_names()}.")
     return PRESETS[name]
+
+
+def preset_names() -> tuple[str, ...]:
+    """Every name `realism_preset` takes: the presets, then each effect alone on `IDEAL` (a sensitivity table)."""
+    return tuple(PRESETS) + tuple(f"ideal+{effect}" for effect in _GROUPS)
 
 
 def with_only(effect: str) -> Realism:

@@ -32,7 +32,7 @@ from armear_jax.stft import SAMPLE_RATE
 
 __all__ = [
     "Talker", "NoiseSource", "Scene", "ArmDevice", "FixedArray", "ShotgunMic", "Rendered",
-    "device_geometry", "device_unit", "record", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
+    "device_geometry", "device_unit", "record", "ego_noise_image", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
     "TestCase", "ssl_grid", "enhancement_grid", "overall_grid", "case_scene",
     "SSL_SPEECH_DOAS", "NOISE_DOAS", "ENHANCEMENT_SPEECH_DOAS", "OVERALL_DOA_PAIRS", "SNRS_DB",
 ]
@@ -239,12 +239,13 @@ def record(device, speech: np.ndarray, noise: np.ndarray, key: jax.Array,
     return tuple(np.asarray(x) for x in out)
 
 
-def _ego_noise_image(room: Room, device: ArmDevice, realism: _realism.Realism, key, n: int, rir_length: int,
-                     order: int, tail: bool, mics: jax.Array, patterns: dict, sample_rate: float) -> jax.Array:
-    """The arm's own noise ``[C, N]`` while it holds `device.q`: sources at the 7 joints and the base
-    electronics (`room.realism.ego_noise_signals`), rendered like any source."""
+def ego_noise_image(room: Room, device: ArmDevice, realism: _realism.Realism, key, n: int, rir_length: int,
+                    order: int = 6, tail: bool = True, sample_rate: float = SAMPLE_RATE) -> np.ndarray:
+    """The arm's own noise ``[C, N]`` (Pa) at its mics while it holds `device.q`: sources at the 7 joints and the
+    base electronics (`room.realism.ego_noise_signals`, all assumed levels), rendered like any source."""
     from armear_jax.arm import forward_kinematics
 
+    mics, patterns = device_geometry(device, realism=realism)
     frames = forward_kinematics(_arm(), jnp.asarray(device.q, jnp.float32))
     joints = np.asarray(frames.capsule_start)  # link origins: the base, then joints 1-7
     sources = np.concatenate([joints[1:8], joints[:1] + np.array([[0.0, 0.0, 0.08]])])  # [8, 3]
@@ -254,7 +255,7 @@ def _ego_noise_image(room: Room, device: ArmDevice, realism: _realism.Realism, k
     for source, signal, k in zip(sources, signals, jax.random.split(k_render, len(sources))):
         image = image + render_images(room, jnp.asarray(source, jnp.float32), mics, signal, k, rir_length, order,
                                       tail, **patterns)
-    return image
+    return np.asarray(image)
 
 
 def render_images(room: Room, source: jax.Array, mics: jax.Array, signal: jax.Array, key: jax.Array,
@@ -335,8 +336,8 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
                     scene.tail, source_pattern=source.pattern, source_axis=axis, **patterns)
         k_device = jax.random.fold_in(key, 1000 + index)
         if realism.ego_noise and isinstance(device, ArmDevice):
-            extras[name] = _ego_noise_image(room, device, realism, jax.random.fold_in(k_device, 1), n, rir_length,
-                                            scene.order, scene.tail, mics, patterns, sample_rate)
+            extras[name] = ego_noise_image(room, device, realism, jax.random.fold_in(k_device, 1), n, rir_length,
+                                           scene.order, scene.tail, sample_rate)
         images[name] = (np.asarray(speech_image), np.asarray(noise_image), mics, k_device)
     ref_speech, ref_noise = images[reference][:2]
     if ref_speech.shape[0] < 4:

@@ -90,6 +90,7 @@ class Renderer:
         self.room = R.Scene(R.Talker((1.0, 0.0, 0.0)), ()).room()
         self._devices: dict[float, dict] = {}
         self._speech_images: dict[tuple, np.ndarray] = {}
+        self._ego: dict[tuple, np.ndarray] = {}
 
     def face(self, speech_doa: float) -> np.ndarray:
         return np.asarray(self.R.position_from_doa(speech_doa, SPEECH_DISTANCE, FACE_HEIGHT), float)
@@ -152,10 +153,18 @@ class Renderer:
                 for name, device in self.devices(speech_doa).items()}
 
     def record(self, device: str, speech_doa: float, speech: np.ndarray, noise: np.ndarray, key: int):
-        """What `device` records of one mixture's images (`room.record`: floors, mic errors, converter)."""
+        """What `device` records of one mixture's images (`room.record`: floors, mic errors, converter), with the
+        arm's own noise at the arm's devices when the realism has it (one realisation per pose)."""
         import jax
 
-        return self.R.record(self.devices(speech_doa)[device], speech, noise, jax.random.PRNGKey(key), self.realism)
+        chosen = self.devices(speech_doa)[device]
+        if self.realism.ego_noise and isinstance(chosen, self.R.ArmDevice):
+            ego_key = ("ego", chosen.q)
+            if ego_key not in self._ego:
+                self._ego[ego_key] = self.R.ego_noise_image(self.room, chosen, self.realism, jax.random.PRNGKey(7),
+                                                            self.n, self.rir_length)
+            noise = noise + self._ego[ego_key][:, : noise.shape[-1]]
+        return self.R.record(chosen, speech, noise, jax.random.PRNGKey(key), self.realism)
 
 
 class Enhancer:

@@ -3,8 +3,9 @@
     python -m studies.room_gallery [--out docs]
 
 Writes ``noise_spectrograms.png`` (5 s of each type, seed 0, with its spectral centroid and
-flatness) and ``rir_example.png`` (an arm-mic RIR at RT60 0.4 s: image sources and tail, with
-the Schroeder decay) into `--out`.
+flatness), ``rir_example.png`` (an arm-mic RIR at RT60 0.4 s: image sources and tail, with
+the Schroeder decay) and ``scattering_polar.png`` (the links' scattering around two mics of the arm in
+Stat. 1, and the link model against the exact infinite-cylinder series) into `--out`.
 """
 
 from __future__ import annotations
@@ -75,12 +76,64 @@ def rir_figure(out: Path) -> Path:
     return path
 
 
+SCATTERING_FREQS = (500.0, 1000.0, 2000.0, 4000.0)
+
+
+def scattering_figure(out: Path) -> Path:
+    """Free-field direct path with the links' scattering (`room.scattering_factor`) against without, for a source
+    circling the arm at 1.5 m and 0.8 m up; and one link's model (a sphere at the path's closest axis point) on a
+    long rigid cylinder against the exact series (tests/scattering_reference.py), mic on the surface."""
+    import jax.numpy as jnp
+
+    from armear_jax import arm as A
+    from armear_jax import room as R
+    from tests import scattering_reference as oracle
+
+    model = A.build_arm()
+    frames = A.forward_kinematics(model, jnp.asarray(A.named_pose("stat_1"), jnp.float32))
+    links = R.arm_scatterers(model, frames, order=0)
+    azimuth = np.deg2rad(np.arange(0.0, 360.1, 3.0))
+    sources = np.stack([1.5 * np.cos(azimuth), 1.5 * np.sin(azimuth), np.full_like(azimuth, 0.8)], -1)
+    factor = np.asarray(R.scattering_factor(links, frames.mic_positions, jnp.asarray(sources, jnp.float32),
+                                            np.asarray(SCATTERING_FREQS)))  # [F, C, E]
+    fig = plt.figure(figsize=(14, 4.6))
+    for panel, (mic, title) in enumerate(((0, "mic 1 (sub-array A, base)"), (15, "mic 16 (end effector)"))):
+        ax = fig.add_subplot(1, 3, panel + 1, projection="polar")
+        for f, row in zip(SCATTERING_FREQS, factor[:, mic]):
+            ax.plot(azimuth, 20 * np.log10(np.abs(row)), lw=1.2, label=f"{f:g} Hz")
+        ax.set_rlim(-15, 8)
+        ax.set_title(f"{title}: level re free field (dB)\nsource at 1.5 m, 0.8 m up, arm in Stat. 1", fontsize=9)
+        ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.15))
+    ax = fig.add_subplot(1, 3, 3)
+    a, angle = 0.046, np.deg2rad(np.arange(0.0, 180.1, 5.0))
+    mics = np.stack([a * np.cos(angle), a * np.sin(angle), np.zeros_like(angle)], -1)
+    cylinder = R.Scatterers(jnp.asarray([[0.0, 0.0, -2.0]], jnp.float32), jnp.asarray([[0.0, 0.0, 2.0]], jnp.float32),
+                            jnp.asarray([a], jnp.float32))
+    model_ratio = np.asarray(R.scattering_factor(cylinder, jnp.asarray(mics * 1.0001, jnp.float32),
+                                                 jnp.asarray([[200.0, 0.0, 0.0]], jnp.float32),
+                                                 np.array([1000.0, 4000.0])))[:, :, 0]
+    for f, colour, row in zip((1000.0, 4000.0), ("C1", "C3"), model_ratio):
+        k = 2 * np.pi * f / oracle.SPEED_OF_SOUND
+        exact = oracle.rigid_cylinder_plane_wave(k, a, mics[:, :2], np.pi) / np.exp(1j * k * mics[:, 0])
+        ax.plot(np.rad2deg(angle), 20 * np.log10(np.abs(exact)), colour, label=f"infinite cylinder, {f:g} Hz")
+        ax.plot(np.rad2deg(angle), 20 * np.log10(np.abs(row)), colour + "--", label=f"link model, {f:g} Hz")
+    ax.set(xlabel="angle on the surface from the lit side (deg)", ylabel="dB re free field",
+           title="a 9.2 cm link, plane wave at normal incidence", xlim=(0, 180))
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "scattering_polar.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("docs"))
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    for make in (noise_figure, rir_figure):
+    for make in (noise_figure, rir_figure, scattering_figure):
         print(f"wrote {make(args.out)}", flush=True)
     return 0
 

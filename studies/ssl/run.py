@@ -79,9 +79,16 @@ class Images:
         return np.asarray(image)
 
     def record(self, speech: np.ndarray, noise: np.ndarray, case_key: int) -> tuple[np.ndarray, np.ndarray]:
-        """What the 16 mics record of a mixture's images (`room.record`: floors, mic errors, converter)."""
+        """What the 16 mics record of a mixture's images (`room.record`: floors, mic errors, converter), with the
+        arm's own noise when the realism has it (one realisation: the arm holds Stat. 1 throughout)."""
         import jax
 
+        if self.realism.ego_noise:
+            if "ego" not in self._cache:
+                room = self.R.Scene(self.R.Talker((1.0, 0.0, 0.0)), ()).room()
+                self._cache["ego"] = self.R.ego_noise_image(room, self.device, self.realism, jax.random.PRNGKey(7),
+                                                            self.n, int(np.ceil(0.45 * 16000)))
+            noise = noise + self._cache["ego"]
         return self.R.record(self.device, speech, noise, jax.random.PRNGKey(case_key), self.realism)
 
     def speech_image(self, doa: float) -> np.ndarray:
