@@ -15,6 +15,20 @@ PRESETS = ("lab", *(name for name in preset_names() if name != "lab"))
 MARKER = "realism.json"
 
 
+def _commit() -> str:
+    """The checkout's commit (and "+dirty" with uncommitted changes), or "" outside a git checkout."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
+                              cwd=Path(__file__).parent).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=10, cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return head + ("+dirty" if head and dirty else "")
+
+
 def add_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realism", choices=PRESETS, default="lab",
                         help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors, "
@@ -43,11 +57,11 @@ def claim(out: Path, realism: str):
                          f"use another --out for {realism!r}.")
     if marker.exists():
         found = json.loads(marker.read_text())
-        if found != record:
+        if {key: found.get(key) for key in record} != record:
             raise ValueError(f"{out} holds results of realism {found.get('preset')!r} with other parameters than "
                              f"{realism!r} now has; use another --out or delete the folder to start again.")
     else:
         tmp = marker.with_suffix(".tmp")
-        tmp.write_text(json.dumps(record, indent=2))
+        tmp.write_text(json.dumps(record | {"commit": _commit()}, indent=2))
         os.replace(tmp, marker)
     return preset

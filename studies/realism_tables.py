@@ -1,0 +1,186 @@
+"""What realism changes: the SSL and enhancement quick grids under `ideal`, `lab` and each effect alone.
+
+    python -m studies.realism_tables [--out studies/realism_summary.md]
+
+Reads ``studies/ssl/results/quick*/results.csv`` and ``studies/enhancement/results/quick*/results.csv`` (the folders
+`studies._realism.results_dir` names: ``quick`` = ideal, ``quick-lab``, ``quick-ideal-plus-EFFECT``) and writes
+the ideal / lab / paper tables, the sensitivity tables (each effect alone on top of ideal) and the claim checks.
+A folder that does not exist yet shows as "not run".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from armear_jax.room.realism import EFFECTS
+from studies._realism import results_dir
+from studies.enhancement import summary as E
+from studies.ssl import summary as S
+
+HERE = Path(__file__).parent
+RUNS = ("ideal", "lab") + tuple(f"ideal+{effect}" for effect in EFFECTS)
+STATIC = ("stat_1", "stat_2", "stat_3", "stat_4")
+
+
+def _rows(study: str, realism: str) -> list[dict] | None:
+    path = results_dir(HERE / study, "quick", realism) / "results.csv"
+    return S.load(path) if path.exists() else None
+
+
+def _commit(study: str, realism: str) -> str:
+    marker = results_dir(HERE / study, "quick", realism) / "realism.json"
+    return json.loads(marker.read_text()).get("commit", "") if marker.exists() else ""
+
+
+def _errors(rows, masks: str, snr: float | None = None) -> np.ndarray:
+    return np.array([float(r["whitened_error_deg"]) for r in rows if r["masks"] == masks
+                     and (snr is None or float(r["snr_db"]) == snr)])
+
+
+def _er15(rows, masks: str, snr: float | None = None) -> float:
+    e = _errors(rows, masks, snr)
+    return float(np.mean(e <= 15.0) * 100) if e.size else float("nan")
+
+
+def ssl_table(runs: dict) -> str:
+    """ER₁₅ (%) per SNR: ideal, lab and the paper, oracle and DNN masks; with the median and 95th-percentile error."""
+    ideal, lab = runs.get("ideal"), runs.get("lab")
+    lines = ["| SNR (dB) | oracle: ideal | oracle: lab | oracle: paper | DNN: ideal | DNN: lab | DNN: paper | "
+             "oracle error, median / 95th pct (deg): ideal | lab |", "|---|---|---|---|---|---|---|---|---|"]
+    for snr in S.PAPER["oracle"]:
+        cells = []
+        for masks in ("oracle", "dnn"):
+            cells += [_pct(_er15(ideal, masks, snr)) if ideal else "not run",
+                      _pct(_er15(lab, masks, snr)) if lab else "not run", f"{S.PAPER[masks][snr]:.2f} %"]
+        for rows in (ideal, lab):
+            e = _errors(rows, "oracle", snr) if rows else np.array([])
+            cells.append(f"{np.median(e):.1f} / {np.percentile(e, 95):.1f}" if e.size else "not run")
+        lines.append(f"| {snr:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def ssl_sensitivity(runs: dict) -> str:
+    lines = ["| realism | ER₁₅ oracle, -5 dB | ER₁₅ oracle, all SNRs | ER₁₅ DNN, -5 dB | ER₁₅ DNN, all SNRs | "
+             "oracle error median / 95th pct / max (deg) | mixtures |", "|---|---|---|---|---|---|---|"]
+    for name in RUNS:
+        rows = runs.get(name)
+        if rows is None:
+            lines.append(f"| {name} | not run | | | | | |")
+            continue
+        e = _errors(rows, "oracle")
+        lines.append(f"| {name} | {_pct(_er15(rows, 'oracle', -5.0))} | {_pct(_er15(rows, 'oracle'))} | "
+                     f"{_pct(_er15(rows, 'dnn', -5.0))} | {_pct(_er15(rows, 'dnn'))} | "
+                     f"{np.median(e):.1f} / {np.percentile(e, 95):.1f} / {e.max():.1f} | {e.size} |")
+    return "\n".join(lines)
+
+
+def _device_means(rows, metric: str, masks: str) -> dict[str, list[float]]:
+    return E.means(rows, metric, masks)
+
+
+def enhancement_table(runs: dict, metric: str) -> str:
+    """Optim., the best static array and the shotgun per SNR: ideal / lab / paper (paper only for the image)."""
+    ideal, lab = runs.get("ideal"), runs.get("lab")
+    lines = [f"| masks | SNR (dB) | Optim.: ideal | lab | paper | best static: ideal | lab | paper | "
+             f"Shot.: ideal | lab | paper |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for masks in ("oracle", "dnn"):
+        got = {name: _device_means(rows, metric, masks) for name, rows in (("ideal", ideal), ("lab", lab)) if rows}
+        paper = E.PAPER.get((metric if metric == "si_sdr" else "none", masks), {})
+        for i, snr in enumerate(E.SNRS):
+            cells = []
+            for device in ("optim", "best_static", "shotgun"):
+                for name in ("ideal", "lab"):
+                    if name not in got or (device == "shotgun" and masks != "dnn"):
+                        cells.append("–" if name in got else "not run")
+                        continue
+                    means = got[name]
+                    value = max(means[d][i] for d in STATIC) if device == "best_static" else means[device][i]
+                    cells.append(f"{value:.1f}")
+                if device == "best_static":
+                    values = [paper[d][i] for d in STATIC if d in paper]
+                    cells.append(f"{max(values):.1f}" if values else "–")
+                else:
+                    cells.append(f"{paper[device][i]:.1f}" if device in paper else "–")
+            lines.append(f"| {masks} | {snr:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def enhancement_sensitivity(runs: dict) -> str:
+    lines = ["| realism | Optim. oracle, image / filtered (dB) | Optim. DNN, image / filtered | Optim. minus best "
+             "static, oracle / DNN (image) | Shot. | Optim. best at every SNR (oracle, DNN) |",
+             "|---|---|---|---|---|---|"]
+    for name in RUNS:
+        rows = runs.get(name)
+        if rows is None:
+            lines.append(f"| {name} | not run | | | | |")
+            continue
+        cells, best = [], []
+        for masks in ("oracle", "dnn"):
+            image, filtered = (_device_means(rows, m, masks) for m in ("si_sdr", "si_sdr_filtered"))
+            cells.append(f"{np.mean(image['optim']):.1f} / {np.mean(filtered['optim']):.1f}")
+        gaps = []
+        for masks in ("oracle", "dnn"):
+            image = _device_means(rows, "si_sdr", masks)
+            static = np.max([image[d] for d in STATIC], axis=0)
+            gaps.append(f"{np.mean(np.asarray(image['optim']) - static):+.1f}")
+            best.append("yes" if np.all(np.asarray(image["optim"]) > static) else "no")
+        shotgun = np.mean(_device_means(rows, "si_sdr", "dnn")["shotgun"])
+        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} | {', '.join(best)} |")
+    return "\n".join(lines)
+
+
+def _pct(value: float) -> str:
+    return "–" if np.isnan(value) else f"{value:.1f} %"
+
+
+def summarise() -> str:
+    ssl = {name: rows for name in RUNS if (rows := _rows("ssl", name)) is not None}
+    enh = {name: rows for name in RUNS if (rows := _rows("enhancement", name)) is not None}
+    made = "; ".join(f"{study} {name}: {_commit(study, name) or 'before the marker'}"
+                     for study, runs in (("ssl", ssl), ("enhancement", enh)) for name in runs)
+    return f"""# What realism changes (quick grids)
+
+Made by `python -m studies.realism_tables` from the results folders of `studies/ssl` and `studies/enhancement`
+(`quick` = ideal, `quick-lab`, `quick-ideal-plus-EFFECT`: one effect alone on top of ideal; docs/realism.md).
+Commits that started each run: {made}.
+
+## SSL: share localised within ±15° (ER₁₅), arm in Stat. 1, sub-arrays A+B, broadband noises
+
+{ssl_table(ssl)}
+
+Sensitivity, each effect alone on top of `ideal`:
+
+{ssl_sensitivity(ssl)}
+
+## Enhancement: SI-SDR (dB) against the speech image at mic 16
+
+{enhancement_table(enh, "si_sdr")}
+
+## Enhancement: SI-SDR (dB) against the beamformed (filtered) speech image
+
+{enhancement_table(enh, "si_sdr_filtered")}
+
+Sensitivity, each effect alone on top of `ideal` (means over the four SNRs):
+
+{enhancement_sensitivity(enh)}
+"""
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, default=HERE / "realism_summary.md")
+    args = parser.parse_args(argv)
+    text = summarise()
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(text)
+    tmp.replace(args.out)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
