@@ -125,21 +125,24 @@ def sphere_scattering(k: jax.Array, radius: jax.Array, mic: jax.Array, source: j
     """
     shape = jnp.broadcast_shapes(mic.shape[:-1], source.shape[:-1], centre.shape[:-1], jnp.shape(radius))
     mic, source, centre = (jnp.broadcast_to(v, shape + (3,)) for v in (mic, source, centre))
+    k = jnp.maximum(k, jnp.asarray(1e-3, k.dtype))  # f = 0 is taken at 0.05 Hz: the static limit
+    k = k.reshape(k.shape + (1,) * len(shape))  # [F, 1, ...]
+    # the coefficients depend on k a only: computed at the radius' own shape, then broadcast
+    radius = jnp.reshape(radius, (1,) * (len(shape) - jnp.ndim(radius)) + jnp.shape(radius))
+    coefficients = _rigid_coefficients(k * radius[None], terms)  # [N, F, ...radius dims]
+    coefficients = jnp.broadcast_to(coefficients, coefficients.shape[:2] + shape)
     radius = jnp.broadcast_to(radius, shape)
     to_mic, to_source = mic - centre, source - centre
     r = jnp.maximum(safe_norm(to_mic, axis=-1), radius)
     r_s = jnp.maximum(safe_norm(to_source, axis=-1), radius)
     distance = safe_norm(mic - source, axis=-1)
     cos_gamma = jnp.clip(jnp.sum(to_mic * to_source, axis=-1) / (r * r_s), -1.0, 1.0)[None]
-    k = jnp.maximum(k, jnp.asarray(1e-3, k.dtype))  # f = 0 is taken at 0.05 Hz: the static limit
-    k = k.reshape(k.shape + (1,) * len(shape))  # [F, 1, ...]
     distance, r, r_s, radius = distance[None], r[None], r_s[None], radius[None]
     x, y_mic, y_source = k * radius, k * r, k * r_s  # [F, ...]
 
     cplx = jax.lax.complex
     zero = jnp.zeros_like(x)
     as_complex = (lambda v: cplx(v, zero))  # noqa: E731  (strict promotion: explicit casts)
-    coefficients = _rigid_coefficients(x, terms)  # [N, F, ...]
     inv_x, inv_mic, inv_source = as_complex(1.0 / x), as_complex(1.0 / y_mic), as_complex(1.0 / y_source)
     cos_gamma = jnp.broadcast_to(cos_gamma, x.shape)
 
@@ -199,6 +202,8 @@ def scattering_factor(scatterers: Scatterers, mics: jax.Array, sources: jax.Arra
     centre = _closest_on_segment(m, s, start[None, None], end[None, None])  # [C, E, K, 3]
     clearance = _point_segment_distance(mics[:, None, :], start[None], end[None])  # [C, K]
     radius = jnp.minimum(scatterers.radius.astype(mics.dtype)[None, :], clearance - SHRINK_UNDER_MIC_M)
-    radius = jnp.maximum(radius, 1e-3)[:, None, :]  # [C, 1, K]
+    # the bodies' sizes are constants: no gradient through the series coefficients (a mic's clearance from its
+    # own link does not change with the joint angles)
+    radius = jax.lax.stop_gradient(jnp.maximum(radius, 1e-3))[:, None, :]  # [C, 1, K]
     factor = sphere_scattering(k, radius, m, s, centre, terms)  # [F, C, E, K]
     return jnp.prod(factor, axis=-1)

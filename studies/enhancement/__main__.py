@@ -1,5 +1,5 @@
-"""python -m studies.enhancement --grid quick|paper [--realism lab|ideal] [--out DIR] [--no-asr] [--batch 20]
-[--limit N]
+"""python -m studies.enhancement --grid quick|paper [--realism lab|ideal|ideal+EFFECT] [--snrs -5,0] [--out DIR]
+[--no-asr] [--batch 20] [--limit N]
 
 Runs (or resumes) the enhancement experiment, then writes summary.md and its plots."""
 
@@ -22,9 +22,12 @@ def main() -> None:
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
     parser.add_argument("--batch", type=int, default=20, help="mixtures per jitted call (GPU: 40-80)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
+    parser.add_argument("--snrs", type=lambda t: tuple(float(v) for v in t.split(",")), default=None,
+                        help="only these SNRs of the grid, e.g. -5,0 (default: all)")
     args = parser.parse_args()
     out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
-    path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit, realism=args.realism)
+    path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit, realism=args.realism,
+               snrs=args.snrs)
     print(summarise(path, out))
 
 

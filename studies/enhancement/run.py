@@ -370,14 +370,17 @@ def run_groups(todo: list[Group], done, work) -> None:
 
 
 def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | None = None,
-        realism: str = "lab") -> Path:
-    """Run (or resume) `grid` under the `realism` preset, writing ``out/results.csv``; returns its path."""
+        realism: str = "lab", snrs=None) -> Path:
+    """Run (or resume) `grid` under the `realism` preset (only its `snrs`, if given), writing
+    ``out/results.csv``; returns its path."""
     from studies._realism import claim
     from studies._store import ResultStore
 
     preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo = groups(grid)[:limit]
+    if snrs is not None:
+        todo = [dataclasses.replace(g, snrs=tuple(s for s in g.snrs if s in snrs)) for g in todo]
     study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
                   realism=preset)
     run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))

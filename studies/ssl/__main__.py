@@ -1,4 +1,4 @@
-"""python -m studies.ssl --grid quick|paper [--realism lab|ideal] [--out DIR] [--batch 16]
+"""python -m studies.ssl --grid quick|paper [--realism lab|ideal|ideal+EFFECT] [--snrs -5,0] [--out DIR] [--batch 16]
 
 Runs (or resumes) the SSL experiment, then writes summary.md and ssl_vs_snr.png."""
 
@@ -19,9 +19,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/ssl/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--batch", type=int, default=16, help="mixtures per jitted call (GPU: 64-256)")
+    parser.add_argument("--snrs", type=lambda t: tuple(float(v) for v in t.split(",")), default=None,
+                        help="only these SNRs of the grid, e.g. -5,0 (default: all)")
     args = parser.parse_args()
     out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
-    print(summarise(run(args.grid, out, args.batch, realism=args.realism), out))
+    print(summarise(run(args.grid, out, args.batch, realism=args.realism, snrs=args.snrs), out))
 
 
 if __name__ == "__main__":

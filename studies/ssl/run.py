@@ -180,17 +180,18 @@ def _pra_azimuth(mics: np.ndarray, spectrum: np.ndarray) -> float:
     return float(np.rad2deg(_PRA_DOA["srp"].azimuth_recon[0])) % 360
 
 
-def cases(grid: str):
+def cases(grid: str, snrs=None):
     g = GRIDS[grid]
-    for snr in g["snrs"]:
+    for snr in g["snrs"] if snrs is None else [s for s in g["snrs"] if s in snrs]:
         for s in g["speech"]:
             for d in g["noise"]:
                 for kind in g["kinds"]:
                     yield s, d, kind, snr
 
 
-def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab") -> Path:
-    """Run (or resume) the grid under the `realism` preset; one CSV row per mixture and mask kind."""
+def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None) -> Path:
+    """Run (or resume) the grid under the `realism` preset (only its `snrs`, if given); one CSV row per mixture
+    and mask kind."""
     import jax
     from functools import partial
 
@@ -207,9 +208,10 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism:
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
     every = GRIDS[grid]["pra_every"]
     rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
-    todo = [(c, m) for c in cases(grid) for m in masks if not store.done(*c, m)]
+    todo = [(c, m) for c in cases(grid, snrs) for m in masks if not store.done(*c, m)]
     total, start = len(todo), time.perf_counter()
-    print(f"{total} mixtures x masks to do ({len(list(cases(grid))) * len(masks) - total} done earlier)", flush=True)
+    print(f"{total} mixtures x masks to do ({len(list(cases(grid, snrs))) * len(masks) - total} done earlier)",
+          flush=True)
     try:
         for k in range(0, total, batch):
             chunk = todo[k:k + batch]
