@@ -63,18 +63,19 @@ def ssl_table(runs: dict) -> str:
     return "\n".join(lines)
 
 
-def ssl_sensitivity(runs: dict) -> str:
-    lines = ["| realism | ER₁₅ oracle, -5 dB | ER₁₅ oracle, all SNRs | ER₁₅ DNN, -5 dB | ER₁₅ DNN, all SNRs | "
-             "oracle error median / 95th pct / max (deg) | mixtures |", "|---|---|---|---|---|---|---|"]
+def ssl_sensitivity(runs: dict, snr: float = -5.0) -> str:
+    """At one SNR (every run has it; the sensitivity runs have only -5 dB): ER₁₅ and the oracle-mask errors."""
+    lines = [f"| realism | ER₁₅ oracle | ER₁₅ DNN | oracle error median / 95th pct / max (deg) | "
+             f"DNN error median / 95th pct (deg) | mixtures |", "|---|---|---|---|---|---|"]
     for name in RUNS:
         rows = runs.get(name)
-        if rows is None:
-            lines.append(f"| {name} | not run | | | | | |")
+        e, d = (_errors(rows, m, snr) if rows else np.array([]) for m in ("oracle", "dnn"))
+        if not e.size:
+            lines.append(f"| {name} | not run | | | | |")
             continue
-        e = _errors(rows, "oracle")
-        lines.append(f"| {name} | {_pct(_er15(rows, 'oracle', -5.0))} | {_pct(_er15(rows, 'oracle'))} | "
-                     f"{_pct(_er15(rows, 'dnn', -5.0))} | {_pct(_er15(rows, 'dnn'))} | "
-                     f"{np.median(e):.1f} / {np.percentile(e, 95):.1f} / {e.max():.1f} | {e.size} |")
+        lines.append(f"| {name} | {_pct(_er15(rows, 'oracle', snr))} | {_pct(_er15(rows, 'dnn', snr))} | "
+                     f"{np.median(e):.1f} / {np.percentile(e, 95):.1f} / {e.max():.1f} | "
+                     f"{np.median(d):.1f} / {np.percentile(d, 95):.1f} | {e.size} |")
     return "\n".join(lines)
 
 
@@ -89,7 +90,7 @@ def enhancement_table(runs: dict, metric: str) -> str:
              f"Shot.: ideal | lab | paper |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for masks in ("oracle", "dnn"):
         got = {name: _device_means(rows, metric, masks) for name, rows in (("ideal", ideal), ("lab", lab)) if rows}
-        paper = E.PAPER.get((metric if metric == "si_sdr" else "none", masks), {})
+        paper = E.PAPER.get(("si_sdr", masks), {})  # the paper's one SI-SDR table, beside both references
         for i, snr in enumerate(E.SNRS):
             cells = []
             for device in ("optim", "best_static", "shotgun"):
@@ -109,27 +110,29 @@ def enhancement_table(runs: dict, metric: str) -> str:
     return "\n".join(lines)
 
 
-def enhancement_sensitivity(runs: dict) -> str:
-    lines = ["| realism | Optim. oracle, image / filtered (dB) | Optim. DNN, image / filtered | Optim. minus best "
-             "static, oracle / DNN (image) | Shot. | Optim. best at every SNR (oracle, DNN) |",
-             "|---|---|---|---|---|---|"]
+def enhancement_sensitivity(runs: dict, snr: float = -5.0, groups: int = 3) -> str:
+    """At one SNR, on the first `groups` groups of the quick grid (the sensitivity runs' `--limit 3`): Optim.'s
+    SI-SDR (image and filtered), its lead over the best static array, the shotgun."""
+    from studies.enhancement.run import QUICK
+
+    i = E.SNRS.index(snr)
+    chosen = {(float(s), float(d), k) for s, d, k in QUICK[:groups]}
+    runs = {name: [r for r in rows if (float(r["speech_doa"]), float(r["noise_doa"]), r["noise"]) in chosen]
+            for name, rows in runs.items()}
+    lines = ["| realism | Optim. oracle: image / filtered (dB) | Optim. DNN: image / filtered | Optim. minus best "
+             "static array: oracle / DNN (image) | Shot. (image) |", "|---|---|---|---|---|"]
     for name in RUNS:
         rows = runs.get(name)
-        if rows is None:
-            lines.append(f"| {name} | not run | | | | |")
+        if not rows or np.isnan(_device_means(rows, "si_sdr", "oracle")["optim"][i]):
+            lines.append(f"| {name} | not run | | | |")
             continue
-        cells, best = [], []
+        cells, gaps = [], []
         for masks in ("oracle", "dnn"):
             image, filtered = (_device_means(rows, m, masks) for m in ("si_sdr", "si_sdr_filtered"))
-            cells.append(f"{np.mean(image['optim']):.1f} / {np.mean(filtered['optim']):.1f}")
-        gaps = []
-        for masks in ("oracle", "dnn"):
-            image = _device_means(rows, "si_sdr", masks)
-            static = np.max([image[d] for d in STATIC], axis=0)
-            gaps.append(f"{np.mean(np.asarray(image['optim']) - static):+.1f}")
-            best.append("yes" if np.all(np.asarray(image["optim"]) > static) else "no")
-        shotgun = np.mean(_device_means(rows, "si_sdr", "dnn")["shotgun"])
-        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} | {', '.join(best)} |")
+            cells.append(f"{image['optim'][i]:.1f} / {filtered['optim'][i]:.1f}")
+            gaps.append(f"{image['optim'][i] - max(image[d][i] for d in STATIC):+.1f}")
+        shotgun = _device_means(rows, "si_sdr", "dnn")["shotgun"][i]
+        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} |")
     return "\n".join(lines)
 
 
@@ -152,7 +155,7 @@ Commits that started each run: {made}.
 
 {ssl_table(ssl)}
 
-Sensitivity, each effect alone on top of `ideal`:
+Sensitivity at -5 dB, each effect alone on top of `ideal` (the runs `--realism ideal+EFFECT --snrs -5`):
 
 {ssl_sensitivity(ssl)}
 
@@ -164,7 +167,8 @@ Sensitivity, each effect alone on top of `ideal`:
 
 {enhancement_table(enh, "si_sdr_filtered")}
 
-Sensitivity, each effect alone on top of `ideal` (means over the four SNRs):
+Sensitivity at -5 dB on the quick grid's first three groups (drill, engine, electric noise), each effect alone on
+top of `ideal` (`--realism ideal+EFFECT --snrs -5 --no-asr --limit 3`):
 
 {enhancement_sensitivity(enh)}
 """

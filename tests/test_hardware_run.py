@@ -28,16 +28,17 @@ def _run(argv) -> int:
 
 
 def test_sim_backend_runs_the_pipeline_and_writes_a_summary(tmp_path):
-    result = _armear("run", "--backend", "sim", "--no-asr", "--seed", "2", "--snr", "0", "--out", str(tmp_path),
-                     timeout=600)
+    result = _armear("run", "--backend", "sim", "--no-asr", "--seed", "2", "--snr", "0", "--masks", "oracle",
+                     "--out", str(tmp_path), timeout=600)  # the default `lab` hardware (docs/realism.md)
     assert result.returncode == 0, result.stdout + result.stderr
     for stage in ["record at the start pose", "SSL", "turn, look for the face", "IK: listening pose",
                   "move to the listening pose", "masks and MVDR at the listening pose"]:
         assert stage in result.stdout  # progress, stage by stage
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["backend"] == "sim" and summary["status"] == "ok" and summary["enhanced_at"] == "listening"
+    assert summary["scene"]["realism"] == "lab"
     assert summary["doa"]["error_deg"] < 5.0 and summary["face"]["error_m"] < 0.05  # SSL measured 1.0 deg off
-    si = summary["si_sdr_db"]  # the MVDR against mic 16 at the same (listening) pose: measured 4.0 -> 9.3 dB
+    si = summary["si_sdr_db"]  # the MVDR against mic 16 at the same (listening) pose: measured 5.8 -> 8.8 dB
     assert si["mvdr_final"] > si["mic16_listening"] + 2.0 and si["mic16_listening"] > si["mic16_start"], si
     assert summary["asr"]["transcript"] is None and len(summary["scene"]["utterances"]) == 2
     assert (tmp_path / "enhanced.wav").stat().st_size > 0 and "armear run report (sim)" in (

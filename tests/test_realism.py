@@ -251,6 +251,8 @@ def tone_pair():
 def test_room_tone_level_and_spectrum_follow_the_rc_curve(tone_pair):
     _, tone = tone_pair
     assert R.room_tone_psd(35.0, [1000.0])[0] == pytest.approx(1.8e-9, rel=0.01)
+    np.testing.assert_allclose(R.room_tone_psd(45.0, [250.0, 2000.0]), 10 * R.room_tone_psd(35.0, [250.0, 2000.0]),
+                               rtol=1e-9)  # 10 dB more rating, 10 dB more power at every frequency
     assert R.room_tone_psd(35.0, [0.0])[0] == 0.0
     np.testing.assert_allclose(R.room_tone_psd(35.0, [20.0, 40.0]), R.room_tone_psd(35.0, [63.0])[0])  # flat below
     for ch in range(2):

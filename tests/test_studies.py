@@ -163,6 +163,9 @@ class _Renderer:
     def noise_images(self, speech_doa, noise_doa, noise):
         return self._noise
 
+    def record(self, device, speech_doa, speech, noise, key):  # ideal hardware: the images themselves
+        return speech, noise
+
 
 def test_mixtures_follow_the_papers_rule_and_are_silent_past_the_segment():
     from studies.enhancement import run as enhancement

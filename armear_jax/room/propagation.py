@@ -4,8 +4,8 @@ Every image source i reaches mic c after ``τ = r / c_sound`` with amplitude
 ``g_b(c, i) / r``: the product of wall reflection amplitudes, the source's and the mic's
 directivity gains, per octave band b (one band when nothing depends on frequency). With
 `scattering` (`room.Scatterers`, the arm's links), the direct path and the early images are
-multiplied by the links' frequency-dependent scattering factor (`room.scattering`). Amplitudes use ``1 / r`` (no 4π), as `synthetic.point_source` and
-pyroomacoustics. Bands are joined by a power-complementary partition over log frequency that
+multiplied by the links' frequency-dependent scattering factor (`room.scattering`). Amplitudes use
+``1 / r`` (no 4π), as `synthetic.point_source` and pyroomacoustics. Bands are joined by a power-complementary partition over log frequency that
 sums to one, so the transfer function at any frequency is the DFT of the impulse response.
 
 Shapes: mics ``[C, 3]``, images ``[I, 3]``, bands ``[B]``, frequencies ``[F]``; transfer

@@ -32,7 +32,8 @@ from armear_jax.stft import SAMPLE_RATE
 
 __all__ = [
     "Talker", "NoiseSource", "Scene", "ArmDevice", "FixedArray", "ShotgunMic", "Rendered",
-    "device_geometry", "device_unit", "record", "ego_noise_image", "arm_scatterers", "dry_speech", "dry_noise", "square_array", "render", "render_images", "noise_gain",
+    "device_geometry", "device_unit", "record", "ego_noise_image", "arm_scatterers", "dry_speech", "dry_noise",
+    "square_array", "render", "render_images", "noise_gain",
     "TestCase", "ssl_grid", "enhancement_grid", "overall_grid", "case_scene",
     "SSL_SPEECH_DOAS", "NOISE_DOAS", "ENHANCEMENT_SPEECH_DOAS", "OVERALL_DOA_PAIRS", "SNRS_DB",
 ]
