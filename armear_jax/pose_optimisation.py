@@ -55,6 +55,7 @@ from armear_jax.room import realism as _realism
 from armear_jax.room.directivity import OMNI, Directivity
 from armear_jax.room.propagation import transfer_function
 from armear_jax.room.scattering import Scatterers
+from armear_jax.room.scenes import arm_scatterers
 from armear_jax.room.shoebox import Room
 from armear_jax.steering import SPEED_OF_SOUND
 from armear_jax.stft import SAMPLE_RATE
@@ -158,7 +159,7 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     arm = build_arm()
     home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
     array_a = home.mic_positions[:4]
-    links = {"scattering": _arm_scatterers(arm, home, jnp.float32)} if realism.scattering else {}
+    links = {"scattering": arm_scatterers(arm, home, dtype=jnp.float32)} if realism.scattering else {}
     h = np.asarray(transfer_function(room, talker, array_a, freqs, order, source_pattern=talker_pattern,
                                      source_axis=talker_axis, **links))  # [F, 4]
     g = np.stack([np.asarray(transfer_function(room, p, array_a, freqs, order, source_pattern=noise_pattern,
@@ -178,11 +179,6 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(sensor + late_noise), f32(sensor),
                      f32(late_speech), f32(late_noise), talker_axis, noise_axes, talker_pattern, noise_pattern,
                      tuple(float(f) for f in freqs), int(order), realism=realism)
-
-
-def _arm_scatterers(arm: ArmModel, frames, dtype, order: int = 1) -> Scatterers:
-    return Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
-                      jnp.asarray(arm.capsule_radius, dtype), order)
 
 
 def _mean_square_gain(pattern: Directivity, freqs) -> np.ndarray:
@@ -261,7 +257,7 @@ def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, scattering: bool =
     frames = forward_kinematics(arm, q)
     patterns = {}
     if scattering or scene.realism.scattering:
-        patterns["scattering"] = _arm_scatterers(arm, frames, scene.talker.dtype)
+        patterns["scattering"] = arm_scatterers(arm, frames, dtype=scene.talker.dtype)
     return proxy_of_positions(frames.mic_positions, scene, objective, **patterns)
 
 
@@ -336,7 +332,7 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     keys = jnp.stack([jax.random.PRNGKey(seed + r) for r in range(realisations)]) if tail else None
     arm = build_arm()
     home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
-    links = _arm_scatterers(arm, home, jnp.float32) if pose.realism.scattering else None
+    links = arm_scatterers(arm, home, dtype=jnp.float32) if pose.realism.scattering else None
     unscaled = RenderedObjective(pose, speech, noises, keys, length, order)
     speech_a, noise_a = (float(jnp.sum(x[:4]**2)) for x in _rendered_images(  # no floors: the sources' SNR
         unscaled, home.mic_positions, None if keys is None else keys[0], links, floors=False))
@@ -383,7 +379,7 @@ def rendered_si_sdr(arm: ArmModel, q: jax.Array, objective: RenderedObjective,
     jit, vmap over poses and grad all apply.
     """
     frames = forward_kinematics(arm, q)
-    links = _arm_scatterers(arm, frames, objective.speech.dtype) if objective.scene.realism.scattering else None
+    links = arm_scatterers(arm, frames, dtype=objective.speech.dtype) if objective.scene.realism.scattering else None
     return rendered_si_sdr_of_positions(frames.mic_positions, objective, reference, links)
 
 

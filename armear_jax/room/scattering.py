@@ -42,12 +42,14 @@ _MILLER_START = 30  # Miller's downward recursion starts this many orders above 
 
 class Scatterers(eqx.Module):
     """Rigid links as spheres sliding along their axes: axis segments `start`, `end` ``[K, 3]`` (m) and
-    `radius` ``[K]`` (m); images up to reflection `order` are scattered (the direct path is order 0)."""
+    `radius` ``[K]`` (m); images up to reflection `order` are scattered (the direct path is order 0).
+    `max_radius` (m, static) bounds the radii for the series length when they are traced (default 0.1 m)."""
 
     start: jax.Array
     end: jax.Array
     radius: jax.Array
     order: int = eqx.field(static=True, default=1)
+    max_radius: float | None = eqx.field(static=True, default=None)
 
 
 def series_terms(max_frequency: float, max_radius: float, speed_of_sound: float = SPEED_OF_SOUND) -> int:
@@ -193,7 +195,10 @@ def scattering_factor(scatterers: Scatterers, mics: jax.Array, sources: jax.Arra
     freqs_np = None if isinstance(freqs, jax.core.Tracer) else np.asarray(freqs)
     f_max = float(np.max(freqs_np)) if freqs_np is not None else 8000.0
     radius_np = None if isinstance(scatterers.radius, jax.core.Tracer) else np.asarray(scatterers.radius)
-    a_max = float(np.max(radius_np)) if radius_np is not None else 0.1
+    if scatterers.max_radius is not None:
+        a_max = scatterers.max_radius
+    else:
+        a_max = float(np.max(radius_np)) if radius_np is not None else 0.1
     terms = series_terms(f_max, a_max, speed_of_sound)
     k = 2.0 * jnp.pi * jnp.asarray(freqs, mics.dtype) / speed_of_sound  # [F]
     start, end = scatterers.start.astype(mics.dtype), scatterers.end.astype(mics.dtype)

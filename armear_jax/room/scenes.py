@@ -172,7 +172,7 @@ def device_unit(device, realism: _realism.Realism = _realism.IDEAL) -> _realism.
 def arm_scatterers(arm, frames, order: int = 1, dtype=jnp.float32) -> Scatterers:
     """The arm's links at `frames` (`arm.forward_kinematics`) as `Scatterers` (capsule axes and radii)."""
     return Scatterers(frames.capsule_start.astype(dtype), frames.capsule_end.astype(dtype),
-                      jnp.asarray(arm.capsule_radius, dtype), order)
+                      jnp.asarray(arm.capsule_radius, dtype), order, float(np.max(arm.capsule_radius)))
 
 
 def device_geometry(device, dtype=jnp.float32, realism: _realism.Realism = _realism.IDEAL) -> tuple[jax.Array, dict]:
