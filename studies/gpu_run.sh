@@ -4,7 +4,7 @@
 # their pure-Python deps for the arm's kinematics). Outputs go to $OUT. Resumable: rerun with the returned
 # results.csv copied back into place and it continues. STUDY=ssl (default), enhancement or pose, or several in turn
 # (STUDY="ssl enhancement"); FRESH=1 starts from an empty CSV instead of the checkout's; SKIP_MASKER_CHECK=1 skips
-# the masker comparison on a resumed call.
+# the masker comparison on a resumed call. REALISM=ideal (default: the folders below hold ideal results) or lab.
 set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
 export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable  # no EGL there; nothing here renders
@@ -32,7 +32,7 @@ for study in ${STUDY:-ssl}; do
   if [ "$study" = ssl ]; then
     mkdir -p "$OUT/ssl_paper"
     resume studies/ssl/results/paper/results.csv "$OUT/ssl_paper"
-    timeout "${SSL_SECONDS:-540}" python -m studies.ssl --grid paper --batch "${BATCH:-128}" \
+    timeout "${SSL_SECONDS:-540}" python -m studies.ssl --grid paper --realism "${REALISM:-ideal}" --batch "${BATCH:-128}" \
       --out "$OUT/ssl_paper" 2>&1 \
       | grep -v warp > "$OUT/ssl_paper/log.txt"
     grep -m1 "to do" "$OUT/ssl_paper/log.txt"; grep "^\[" "$OUT/ssl_paper/log.txt" | tail -2
@@ -40,7 +40,7 @@ for study in ${STUDY:-ssl}; do
   elif [ "$study" = enhancement ]; then  # SI-SDR only: no Whisper on that machine
     mkdir -p "$OUT/enhancement_paper"
     resume studies/enhancement/results/paper/results.csv "$OUT/enhancement_paper"
-    timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --no-asr --batch "${BATCH:-40}" \
+    timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --realism "${REALISM:-ideal}" --no-asr --batch "${BATCH:-40}" \
       --out "$OUT/enhancement_paper" 2>&1 | grep -v warp > "$OUT/enhancement_paper/log.txt"
     head -5 "$OUT/enhancement_paper/log.txt"; grep "^\[" "$OUT/enhancement_paper/log.txt" | tail -3
     tail -25 "$OUT/enhancement_paper/log.txt"
@@ -48,7 +48,7 @@ for study in ${STUDY:-ssl}; do
     mkdir -p "$OUT/pose_wide"
     # START=K: geometries K.. only, into a fresh CSV that concatenates with this checkout's (e.g. the CPU's first K)
     [ -z "${START:-}" ] && resume studies/pose_optimisation/results/wide/results.csv "$OUT/pose_wide"
-    timeout "${SECONDS_LIMIT:-540}" python -m studies.pose_optimisation --grid wide --no-asr --start "${START:-0}" \
+    timeout "${SECONDS_LIMIT:-540}" python -m studies.pose_optimisation --grid wide --realism "${REALISM:-ideal}" --no-asr --start "${START:-0}" \
       --out "$OUT/pose_wide" 2>&1 \
       | grep -v warp > "$OUT/pose_wide/log.txt"
     grep "^\[" "$OUT/pose_wide/log.txt" | tail -4; tail -5 "$OUT/pose_wide/log.txt"

@@ -80,11 +80,13 @@ def geometries(grid: str) -> list[Geometry]:
 class Study:
     """Everything built once per run: the arm, the masker, Whisper, the speech."""
 
-    def __init__(self, asr: bool = True):
+    def __init__(self, asr: bool = True, realism=None):
         from armear_jax import arm as A
         from armear_jax import datasets as D
         from armear_jax import pipeline as P
+        from armear_jax.room.realism import IDEAL
 
+        self.realism = IDEAL if realism is None else realism  # the simulated hardware, and what the planner knows
         self.model = A.build_arm()
         self.masker = P.dnn_masker()
         self.transcriber = None
@@ -115,7 +117,7 @@ class Study:
         paper = A.listening_pose(self.model, face, look, environment)
         if paper.status != "ok":
             raise RuntimeError(f"no paper pose: {paper.reason}")
-        scene = O.pose_scene(world.scene)
+        scene = O.pose_scene(world.scene, realism=self.realism)
         optimised = {objective: O.optimise_pose(self.model, scene, environment, paper.q[None],
                                                 config=O.OptimiseConfig(objective=objective))
                      for objective in O.OBJECTIVES}
@@ -123,7 +125,8 @@ class Study:
             raise RuntimeError("no optimised pose passed the safety checks")
         train = D.embedded_speech("train")
         speech = np.concatenate([train[(geometry.index + k) % len(train)].load() for k in range(2)])
-        objective = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True), speech,
+        objective = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True,
+                                                                   realism=self.realism), speech,
                                          seconds=RENDERED["seconds"], order=world.scene.order,
                                          seed=world.scene.seed + 10_000, realisations=RENDERED["realisations"])
         starts = np.stack([paper.q, optimised["sinr"].q, optimised["sdr"].q])
@@ -142,7 +145,7 @@ class Study:
         from armear_jax import pose_optimisation as O
 
         scene = dataclasses.replace(world.scene, snr_db=snr)
-        pose = O.pose_scene(scene, directivity=True)
+        pose = O.pose_scene(scene, directivity=True, realism=self.realism)
         stacked = jnp.stack(list(mics.values()))
         values = []
         for offset in TAIL_SEEDS:
@@ -168,7 +171,7 @@ class Study:
                              talker_distance=geometry.distance, face_height=geometry.face_height)
         tails_wanted = chosen is None
         chosen = self.poses(geometry, world) if chosen is None else chosen
-        scene = O.pose_scene(world.scene)
+        scene = O.pose_scene(world.scene, realism=self.realism)
         arm_poses = {**chosen, **{f"stat_{k}": A.named_pose(f"stat_{k}") for k in (1, 2, 3)}}
         ee = np.asarray(A.forward_kinematics(self.model, jnp.asarray(chosen["paper"], jnp.float32))
                         .end_effector_position)
@@ -176,7 +179,15 @@ class Study:
         devices = {**{name: R.ArmDevice(tuple(q)) for name, q in arm_poses.items()},
                    "square": square, "shotgun": R.ShotgunMic(tuple(ee), world.face)}
         speech, text = self.speech(geometry)
-        rendered = R.render(world.scene, devices, speech, reference="optim")
+        ideal = self.realism.ideal and self.realism.talker_level_dba_1m is None
+        once = R.render(world.scene, devices, speech, reference="optim") if ideal else None
+
+        def rendered_at(snr: float):  # (rendered, noise scale): under `ideal` one render at 0 dB scaled per SNR;
+            if ideal:  # otherwise a render per SNR, so the floors and the converter stay at their levels
+                return once, np.float32(10 ** (-snr / 20))
+            return R.render(dataclasses.replace(world.scene, snr_db=snr), devices, speech, reference="optim",
+                            realism=self.realism), np.float32(1.0)
+
         square_mics = jnp.asarray(square.positions, jnp.float32)
         mics = {**{name: A.forward_kinematics(self.model, jnp.asarray(q, jnp.float32)).mic_positions
                    for name, q in arm_poses.items()}, "square": square_mics}
@@ -195,8 +206,8 @@ class Study:
         for snr in snrs:
             if all(store.done(geometry.name, snr, d, m) for d in DEVICES for m in ("oracle", "dnn")):
                 continue
-            scale = np.float32(10 ** (-snr / 20))
-            proxy_sdr = proxies("sdr", O.pose_scene(dataclasses.replace(world.scene, snr_db=snr)))
+            rendered, scale = rendered_at(snr)
+            proxy_sdr = proxies("sdr", O.pose_scene(dataclasses.replace(world.scene, snr_db=snr), realism=self.realism))
             tails = self.tail_realisations(world, mics, speech, snr) if tails_wanted and snr == TAIL_SNR else {}
             rows, heard = [], []  # heard: (row, clip) pairs to transcribe
             for name, r in rendered.items():
@@ -282,25 +293,32 @@ def recorded_poses(rows: list[dict], geometry: str) -> dict[str, np.ndarray] | N
     return {d: np.deg2rad(np.array(q[d].split(), float)) for d in DEVICES[:4]}
 
 
-def run(grid: str, out: Path, asr: bool = True, limit: int | None = None, start: int = 0) -> Path:
-    """Run (or resume) geometries ``start .. limit - 1`` of `grid`, writing ``out/results.csv``; returns its path.
-    Disjoint spans run on two machines make CSVs that concatenate."""
+def run(grid: str, out: Path, asr: bool = True, limit: int | None = None, start: int = 0,
+        realism: str = "lab") -> Path:
+    """Run (or resume) geometries ``start .. limit - 1`` of `grid` under the `realism` preset (the simulated
+    hardware and what the objectives model), writing ``out/results.csv``; returns its path. Disjoint spans run
+    on two machines make CSVs that concatenate."""
+    from studies._realism import claim
     from studies._store import ResultStore
 
+    preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=4)
-    return _sweep(grid, store, Study(asr), slice(start, limit))
+    return _sweep(grid, store, Study(asr, preset), slice(start, limit))
 
 
-def transcribe(grid: str, out: Path, limit: int | None = None, start: int = 0) -> Path:
+def transcribe(grid: str, out: Path, limit: int | None = None, start: int = 0, realism: str = "lab") -> Path:
     """Whisper WER for a run made without it (``asr=False``, e.g. on the GPU machine, which has no Whisper): each
     geometry of ``out/results.csv`` is rendered and beamformed again at the poses its rows recorded (nothing is
     re-optimised) and transcribed. Whole rows go to ``out/transcripts.csv`` (resumable); `summary.load` takes
     the WER from there and reports how closely the SI-SDR was reproduced. Returns its path."""
     from studies._store import ResultStore
 
+    from studies._realism import claim
+
+    preset = claim(out, realism)
     recorded = ResultStore(out / "results.csv", FIELDS, key_size=4).rows()
     store = ResultStore(out / TRANSCRIPTS, FIELDS, key_size=4)
-    return _sweep(grid, store, Study(asr=True), slice(start, limit), recorded)
+    return _sweep(grid, store, Study(asr=True, realism=preset), slice(start, limit), recorded)
 
 
 def _sweep(grid: str, store, study: Study, span: slice, recorded: list[dict] | None = None) -> Path:
