@@ -37,6 +37,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--room", type=lambda t: _numbers(t, 3, "L,W,H in metres"), default=(5.0, 5.0, 2.75),
                         help="room size L,W,H (m; the base at the centre on a 0.75 m table; default 5,5,2.75)")
     parser.add_argument("--rt60", type=float, default=0.4, help="reverberation time (s, default 0.4)")
+    parser.add_argument("--realism", choices=("ideal", "lab"), default="ideal",
+                        help="what the objectives model (docs/realism.md): 'ideal' (default) or 'lab' (the links' "
+                             "scattering, loudspeakers, floors; about 300x slower per gradient on a CPU)")
 
 
 def scene_from_arguments(args):
@@ -53,7 +56,10 @@ def scene_from_arguments(args):
         raise ValueError("give at least one --noise x,y,z[,kind]; the score is an SINR against the noise.")
     world = world_from_positions(args.talker, noises, args.snr, rt60=args.rt60, size=args.room)
     environment = dataclasses.replace(world.environment, talker=world.face)
-    return world, O.pose_scene(world.scene), A.build_arm(), environment
+    from armear_jax.room.realism import realism_preset
+
+    realism = realism_preset(getattr(args, "realism", "ideal"))
+    return world, O.pose_scene(world.scene, realism=realism), A.build_arm(), environment
 
 
 def paper_pose(model, face, environment):
