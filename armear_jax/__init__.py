@@ -96,6 +96,7 @@ from armear_jax.numerics import (
     phase_normalise as phase_normalise,
     safe_abs as safe_abs,
     safe_divide as safe_divide,
+    segment_closest_parameters as segment_closest_parameters,
     segment_distance as segment_distance,
     safe_norm as safe_norm,
     safe_sqrt as safe_sqrt,

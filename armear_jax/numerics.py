@@ -17,6 +17,7 @@ __all__ = [
     "safe_abs",
     "safe_norm",
     "safe_divide",
+    "segment_closest_parameters",
     "segment_distance",
     "phase_normalise",
     "hermitian_part",
@@ -183,8 +184,10 @@ def _solve_backward(residuals, x_bar):
 _solve.defvjp(_solve_forward, _solve_backward)
 
 
-def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
-    """Shortest distance between segments ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each), grad-safe."""
+def segment_closest_parameters(a0: jax.Array, a1: jax.Array, b0: jax.Array,
+                               b1: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(s, t)`` ``[...]`` in [0, 1]: the points ``a0 + s (a1 - a0)`` and ``b0 + t (b1 - b0)`` where segments
+    ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each) come closest; grad-safe (parallel and zero-length segments too)."""
     u, v, w = a1 - a0, b1 - b0, a0 - b0
     a, b, c = jnp.sum(u * u, -1), jnp.sum(u * v, -1), jnp.sum(v * v, -1)
     d, e = jnp.sum(u * w, -1), jnp.sum(v * w, -1)
@@ -192,4 +195,10 @@ def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array)
     s = jnp.clip(jnp.where(den > 1e-12, (b * e - c * d) / jnp.where(den > 1e-12, den, 1.0), 0.0), 0.0, 1.0)
     t = jnp.clip((b * s + e) / jnp.maximum(c, 1e-12), 0.0, 1.0)
     s = jnp.clip((b * t - d) / jnp.maximum(a, 1e-12), 0.0, 1.0)
-    return safe_norm(w + s[..., None] * u - t[..., None] * v, axis=-1)
+    return s, t
+
+
+def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
+    """Shortest distance between segments ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each), grad-safe."""
+    s, t = segment_closest_parameters(a0, a1, b0, b1)
+    return safe_norm((a0 - b0) + s[..., None] * (a1 - a0) - t[..., None] * (b1 - b0), axis=-1)

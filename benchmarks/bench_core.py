@@ -33,6 +33,17 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores; jax {jax.__version__} on {jax.default_backend()} ({devices})"
 
 
+def write_json(path: str, results: dict) -> None:
+    """`results` as JSON at `path`, atomically (a temporary file, then a rename)."""
+    import json
+    import os
+
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(results, f, indent=2)
+    os.replace(tmp, path)
+
+
 def timed(fn, repeats: int) -> tuple[float, float]:
     """(compile-and-first-run seconds, median seconds of `repeats` later runs)."""
     import jax

@@ -25,13 +25,12 @@ Prints a Markdown table (row, ideal, lab, lab / ideal, first-call times) with th
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 
 import numpy as np
 
-from benchmarks.bench_core import machine, timed
+from benchmarks.bench_core import machine, timed, write_json
 
 FS = 16000
 RIR_SECONDS = 0.45
@@ -162,10 +161,7 @@ def main() -> None:
     print("First call: compile plus one run (the ideal and lab sides of rows 1-2 share one jitted function, "
           "recompiled for the scatterers; row 3's scenes differ in a static field, so each compiles its own).")
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(results, f, indent=2)
-        os.replace(tmp, args.json)
+        write_json(args.json, results)
 
 
 if __name__ == "__main__":

@@ -15,12 +15,10 @@ transfer functions at the STFT's 257 bins, and gradients with respect to mic pos
 from __future__ import annotations
 
 import argparse
-import json
-import os
 
 import numpy as np
 
-from benchmarks.bench_core import machine, timed
+from benchmarks.bench_core import machine, timed, write_json
 
 SIZE = (6.0, 5.0, 3.0)
 RT60 = 0.4
@@ -149,10 +147,7 @@ def main() -> None:
               f"{b / t:.0f} scenes/s (compile {c:.1f} s)")
         results["batch"] = dict(scenes=b, seconds=t, scenes_per_s=b / t, compile_s=c)
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(results, f, indent=2)
-        os.replace(tmp, args.json)
+        write_json(args.json, results)
 
 
 if __name__ == "__main__":

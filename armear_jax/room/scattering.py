@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from armear_jax.numerics import safe_norm
+from armear_jax.numerics import safe_norm, segment_closest_parameters, segment_distance
 from armear_jax.steering import SPEED_OF_SOUND
 
 __all__ = ["Scatterers", "sphere_scattering", "scattering_factor", "series_terms", "SHRINK_UNDER_MIC_M"]
@@ -170,23 +170,6 @@ def sphere_scattering(k: jax.Array, radius: jax.Array, mic: jax.Array, source: j
     return 1.0 + cplx(-prefactor * jnp.sin(phase), prefactor * jnp.cos(phase)) * total
 
 
-def _closest_on_segment(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
-    """The point ``[..., 3]`` of segment ``b0-b1`` closest to segment ``a0-a1`` (as `numerics.segment_distance`)."""
-    u, v, w = a1 - a0, b1 - b0, a0 - b0
-    a, b, c = jnp.sum(u * u, -1), jnp.sum(u * v, -1), jnp.sum(v * v, -1)
-    d, e = jnp.sum(u * w, -1), jnp.sum(v * w, -1)
-    den = a * c - b * b
-    s = jnp.clip(jnp.where(den > 1e-12, (b * e - c * d) / jnp.where(den > 1e-12, den, 1.0), 0.0), 0.0, 1.0)
-    t = jnp.clip((b * s + e) / jnp.maximum(c, 1e-12), 0.0, 1.0)
-    return b0 + t[..., None] * v
-
-
-def _point_segment_distance(p: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
-    v = b1 - b0
-    t = jnp.clip(jnp.sum((p - b0) * v, -1) / jnp.maximum(jnp.sum(v * v, -1), 1e-12), 0.0, 1.0)
-    return safe_norm(p - b0 - t[..., None] * v, axis=-1)
-
-
 def scattering_factor(scatterers: Scatterers, mics: jax.Array, sources: jax.Array, freqs,
                       speed_of_sound: float = SPEED_OF_SOUND) -> jax.Array:
     """Complex factors ``[F, C, E]`` by which the links change each free-field path from `sources` ``[E, 3]``
@@ -204,8 +187,9 @@ def scattering_factor(scatterers: Scatterers, mics: jax.Array, sources: jax.Arra
     start, end = scatterers.start.astype(mics.dtype), scatterers.end.astype(mics.dtype)
     m = mics[:, None, None, :]  # [C, 1, 1, 3]
     s = sources[None, :, None, :]  # [1, E, 1, 3]
-    centre = _closest_on_segment(m, s, start[None, None], end[None, None])  # [C, E, K, 3]
-    clearance = _point_segment_distance(mics[:, None, :], start[None], end[None])  # [C, K]
+    _, along = segment_closest_parameters(m, s, start[None, None], end[None, None])  # [C, E, K]
+    centre = start[None, None] + along[..., None] * (end - start)[None, None]  # where each path passes each link
+    clearance = segment_distance(mics[:, None, :], mics[:, None, :], start[None], end[None])  # [C, K]
     radius = jnp.minimum(scatterers.radius.astype(mics.dtype)[None, :], clearance - SHRINK_UNDER_MIC_M)
     # the bodies' sizes are constants: no gradient through the series coefficients (a mic's clearance from its
     # own link does not change with the joint angles)
