@@ -1,6 +1,6 @@
 """What realism changes: the SSL and enhancement quick grids under `ideal`, `lab` and each effect alone.
 
-    python -m studies.realism_tables [--out studies/realism_summary.md]
+    python -m studies.realism_tables [--out studies/realism_summary.md] [--readmes]
 
 Reads ``studies/ssl/results/quick*/results.csv`` and ``studies/enhancement/results/quick*/results.csv`` (the folders
 `studies._realism.results_dir` names: ``quick`` = ideal, ``quick-lab``, ``quick-ideal-plus-EFFECT``) and writes
@@ -120,19 +120,20 @@ def enhancement_sensitivity(runs: dict, snr: float = -5.0, groups: int = 3) -> s
     runs = {name: [r for r in rows if (float(r["speech_doa"]), float(r["noise_doa"]), r["noise"]) in chosen]
             for name, rows in runs.items()}
     lines = ["| realism | Optim. oracle: image / filtered (dB) | Optim. DNN: image / filtered | Optim. minus best "
-             "static array: oracle / DNN (image) | Shot. (image) |", "|---|---|---|---|---|"]
+             "static array: oracle / DNN (image) | Shot. (image) | mixtures |", "|---|---|---|---|---|---|"]
     for name in RUNS:
         rows = runs.get(name)
         if not rows or np.isnan(_device_means(rows, "si_sdr", "oracle")["optim"][i]):
-            lines.append(f"| {name} | not run | | | |")
+            lines.append(f"| {name} | not run | | | | |")
             continue
+        count = sum(1 for r in rows if r["device"] == "optim" and r["masks"] == "oracle" and float(r["snr_db"]) == snr)
         cells, gaps = [], []
         for masks in ("oracle", "dnn"):
             image, filtered = (_device_means(rows, m, masks) for m in ("si_sdr", "si_sdr_filtered"))
             cells.append(f"{image['optim'][i]:.1f} / {filtered['optim'][i]:.1f}")
             gaps.append(f"{image['optim'][i] - max(image[d][i] for d in STATIC):+.1f}")
         shotgun = _device_means(rows, "si_sdr", "dnn")["shotgun"][i]
-        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} |")
+        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} | {count} |")
     return "\n".join(lines)
 
 
@@ -174,15 +175,49 @@ top of `ideal` (`--realism ideal+EFFECT --snrs -5 --no-asr --limit 3`):
 """
 
 
+def blocks() -> dict[str, str]:
+    """The tables the study READMEs carry, by block name."""
+    ssl = {name: rows for name in RUNS if (rows := _rows("ssl", name)) is not None}
+    enh = {name: rows for name in RUNS if (rows := _rows("enhancement", name)) is not None}
+    return {"ssl_table": ssl_table(ssl), "ssl_sensitivity": ssl_sensitivity(ssl),
+            "enhancement_tables": "SI-SDR (dB) against the speech image at mic 16 (the paper's one SI-SDR table beside "
+                                  "both references):\n\n" + enhancement_table(enh, "si_sdr")
+                                  + "\n\nSI-SDR (dB) against the beamformed (filtered) speech image:\n\n"
+                                  + enhancement_table(enh, "si_sdr_filtered"),
+            "enhancement_sensitivity": enhancement_sensitivity(enh)}
+
+
+def update_readmes() -> list[Path]:
+    """Rewrite each ``<!-- realism:NAME -->`` ... ``<!-- /realism:NAME -->`` block of the SSL and enhancement
+    READMEs with the table of that name (atomically); returns the files changed."""
+    tables, changed = blocks(), []
+    for readme in (HERE / "ssl" / "README.md", HERE / "enhancement" / "README.md"):
+        text = original = readme.read_text()
+        for name, table in tables.items():
+            start, end = f"<!-- realism:{name} -->", f"<!-- /realism:{name} -->"
+            if start in text and end in text:
+                head, rest = text.split(start, 1)
+                text = head + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
+        if text != original:
+            tmp = readme.with_suffix(".tmp")
+            tmp.write_text(text)
+            tmp.replace(readme)
+            changed.append(readme)
+    return changed
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=HERE / "realism_summary.md")
+    parser.add_argument("--readmes", action="store_true", help="also rewrite the tables in the study READMEs")
     args = parser.parse_args(argv)
     text = summarise()
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(text)
     tmp.replace(args.out)
     print(text)
+    if args.readmes:
+        print("updated " + ", ".join(str(p) for p in update_readmes()))
     return 0
 
 
