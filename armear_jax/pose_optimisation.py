@@ -334,8 +334,8 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
     links = arm_scatterers(arm, home, dtype=jnp.float32) if pose.realism.scattering else None
     unscaled = RenderedObjective(pose, speech, noises, keys, length, order)
-    speech_a, noise_a = (float(jnp.sum(x[:4]**2)) for x in _rendered_images(  # no floors: the sources' SNR
-        unscaled, home.mic_positions, None if keys is None else keys[0], links, floors=False))
+    speech_a, noise_a = (float(jnp.sum(x**2)) for x in _rendered_images(  # no floors: the sources' SNR
+        unscaled, home.mic_positions[:4], None if keys is None else keys[0], links, floors=False))
     gain = np.sqrt(speech_a / noise_a / 10 ** (world_scene.snr_db / 10))
     return dataclasses.replace(unscaled, noises=noises * jnp.float32(gain))
 

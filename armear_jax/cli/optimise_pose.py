@@ -98,7 +98,10 @@ def _refine(args, world, model, environment, plan, proxy):
     from armear_jax import pose_optimisation as O
 
     speech = np.concatenate([u.load() for u in D.embedded_speech("train")[:2]])
-    rendered = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True, realism=scene.realism),
+    from armear_jax.room.realism import realism_preset
+
+    realism = realism_preset(args.realism)
+    rendered = O.rendered_objective(world.scene, O.pose_scene(world.scene, directivity=True, realism=realism),
                                     speech, seconds=1.0,
                                     order=world.scene.order, seed=args.seed + 10_000, realisations=args.realisations)
     starts = np.stack([proxy.q] if plan.q is None else [plan.q, proxy.q])
