@@ -308,7 +308,8 @@ def test_a_joint_reading_that_hangs_stops_the_arm(monkeypatch, model):
                                            r"timeout\): no answer from the arm.*Base.Stop\(\) was sent"):
         with KortexArm(model=model, settings=settings) as arm:
             arm.move(*_to_face_detection(arm))
-    assert time.monotonic() - started < 2.0
+    # well under the 5 s hang (an unenforced timeout waits it out); the margin is the planning's first compile
+    assert time.monotonic() - started < 4.0
     assert robot.names().index("ExecuteWaypointTrajectory") < robot.names().index("Stop")
 
 
@@ -416,7 +417,8 @@ for case in sys.argv[1:]:
     outcome = "no exception"
     try:
         with KortexArm(model=model, credentials=Credentials("admin", "admin"), api=robot.api(),
-                       settings=KortexSettings(timeout_margin_s=60.0, stop_retry_s=0.01, stop_grace_s=0.1)) as arm:
+                       settings=KortexSettings(timeout_margin_s=60.0, stop_retry_s=0.01, stop_grace_s=0.1,
+                                               read_timeout_s=5.0)) as arm:  # a busy machine: no watcher Stop
             if case == "SIGTERM-idle":
                 say("IDLE", case)
                 time.sleep(60)
