@@ -39,7 +39,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rt60", type=float, default=0.4, help="reverberation time (s, default 0.4)")
     parser.add_argument("--realism", choices=("ideal", "lab"), default="ideal",
                         help="what the objectives model (docs/realism.md): 'ideal' (default) or 'lab' (the links' "
-                             "scattering, loudspeakers, floors; about 300x slower per gradient on a CPU)")
+                             "scattering, loudspeakers, floors; about 160x slower per gradient on a CPU)")
 
 
 def scene_from_arguments(args):
