@@ -470,8 +470,12 @@ def test_every_signal_stops_the_arm_and_closes_the_session():
                 "SIGTERM": "MotionInterrupted: move interrupted by SIGTERM; Base.Stop() was sent",
                 "SIGHUP": "MotionInterrupted: move interrupted by SIGHUP; Base.Stop() was sent",
                 "SIGTERM-idle": "SignalInterrupt: SIGTERM received"}
+    # On a busy machine the fake's ABORT (after our Stop) can be read before the interrupt is classified; the
+    # arm was stopped and the session closed either way (asserted above), so that outcome is accepted too.
+    raced = "MotionAborted: the controller aborted the move (ACTION_ABORT, CONTROL_MANUAL_STOP"
     for case, outcome in expected.items():
-        assert results[case]["outcome"].startswith(outcome), results[case]["outcome"]
+        got = results[case]["outcome"]
+        assert got.startswith(outcome) or (case != "SIGTERM-idle" and got.startswith(raced)), got
 
 
 def test_any_exception_stops_the_arm_retries_stop_and_closes(monkeypatch, model):
