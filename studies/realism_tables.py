@@ -79,17 +79,13 @@ def ssl_sensitivity(runs: dict, snr: float = -5.0) -> str:
     return "\n".join(lines)
 
 
-def _device_means(rows, metric: str, masks: str) -> dict[str, list[float]]:
-    return E.means(rows, metric, masks)
-
-
 def enhancement_table(runs: dict, metric: str) -> str:
     """Optim., the best static array and the shotgun per SNR: ideal / lab / paper (paper only for the image)."""
     ideal, lab = runs.get("ideal"), runs.get("lab")
     lines = [f"| masks | SNR (dB) | Optim.: ideal | lab | paper | best static: ideal | lab | paper | "
              f"Shot.: ideal | lab | paper |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for masks in ("oracle", "dnn"):
-        got = {name: _device_means(rows, metric, masks) for name, rows in (("ideal", ideal), ("lab", lab)) if rows}
+        got = {name: E.means(rows, metric, masks) for name, rows in (("ideal", ideal), ("lab", lab)) if rows}
         paper = E.PAPER.get(("si_sdr", masks), {})  # the paper's one SI-SDR table, beside both references
         for i, snr in enumerate(E.SNRS):
             cells = []
@@ -123,16 +119,16 @@ def enhancement_sensitivity(runs: dict, snr: float = -5.0, groups: int = 3) -> s
              "static array: oracle / DNN (image) | Shot. (image) | mixtures |", "|---|---|---|---|---|---|"]
     for name in RUNS:
         rows = runs.get(name)
-        if not rows or np.isnan(_device_means(rows, "si_sdr", "oracle")["optim"][i]):
+        if not rows or np.isnan(E.means(rows, "si_sdr", "oracle")["optim"][i]):
             lines.append(f"| {name} | not run | | | | |")
             continue
         count = sum(1 for r in rows if r["device"] == "optim" and r["masks"] == "oracle" and float(r["snr_db"]) == snr)
         cells, gaps = [], []
         for masks in ("oracle", "dnn"):
-            image, filtered = (_device_means(rows, m, masks) for m in ("si_sdr", "si_sdr_filtered"))
+            image, filtered = (E.means(rows, m, masks) for m in ("si_sdr", "si_sdr_filtered"))
             cells.append(f"{image['optim'][i]:.1f} / {filtered['optim'][i]:.1f}")
             gaps.append(f"{image['optim'][i] - max(image[d][i] for d in STATIC):+.1f}")
-        shotgun = _device_means(rows, "si_sdr", "dnn")["shotgun"][i]
+        shotgun = E.means(rows, "si_sdr", "dnn")["shotgun"][i]
         lines.append(f"| {name} | {cells[0]} | {cells[1]} | {' / '.join(gaps)} | {shotgun:.1f} | {count} |")
     return "\n".join(lines)
 
