@@ -1,7 +1,8 @@
 """Speech, noise and RIR collections: the embedded speech set and loaders for a user's folders.
 
-The embedded set (``armear_jax/data/speech``: 140 utterances, 70 texts by 7 flite/festival
-voices, 16 kHz FLAC, about 5 MB) ships with the package; `training.make_speech_set`
+The embedded set (``armear_jax/data/speech``: 925 utterances, 420 texts by 15 flite, festival and
+espeak-ng voices of 6 speakers, 16 kHz Ogg Vorbis; train / validation / test by `armear_jax.splits`) ships
+with the package; `training.make_speech_set`
 regenerates or extends it. Loaders read the layouts of LibriSpeech, the DNS Challenge,
 OpenSLR 28 (RIRS_NOISES) and a plain folder of wavs with a transcript file. Nothing is
 downloaded: every loader takes a local folder.
@@ -77,17 +78,19 @@ def load_audio(path, sample_rate: int = SAMPLE_RATE, mono: bool = True) -> np.nd
 
 
 def embedded_speech(split: str | None = None) -> list[Utterance]:
-    """The shipped utterances (optionally only ``"train"`` or ``"test"``: Harvard lists 1-3 and
-    commands 1-20 train, list 4 and commands 21-30 test, so texts never cross splits)."""
+    """The shipped utterances, optionally of one split (``"train"``, ``"validation"`` or ``"test"``).
+
+    Splits follow `armear_jax.splits`: whole speakers are held out and every text is spoken in one split only.
+    """
+    if split is not None and split not in ("train", "validation", "test"):
+        raise ValueError(f"`split` must be 'train', 'validation', 'test' or None; got {split!r}.")
     root = Path(str(resources.files("armear_jax") / "data" / "speech"))
     lines = (root / "transcripts.tsv").read_text().splitlines()
     items = []
     for line in lines[1:]:
         uid, voice, kind, part, text = line.split("\t")
         if split is None or part == split:
-            items.append(Utterance(uid, root / f"{uid}.flac", text, voice, kind, part))
-    if split is not None and not items:
-        raise ValueError(f"`split` must be 'train', 'test' or None; got {split!r}.")
+            items.append(Utterance(uid, root / f"{uid}.ogg", text, voice, kind, part))
     return items
 
 

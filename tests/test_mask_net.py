@@ -101,19 +101,22 @@ def test_save_and_load_round_trip_and_the_shipped_weights(tmp_path):
 
 @pytest.fixture(scope="module")
 def held_out_mixtures():
-    """8 single-channel 3 s mixtures the shipped masker never saw: test-split texts, noise realisations at seeds
-    outside the training (0-7) and validation (100, 101) seeds, rooms from another RIR seed; SNR -5 to 5 dB."""
+    """8 single-channel 3 s mixtures the shipped masker never saw: held-out test speakers and texts, test-split
+    noise realisations (`room.evaluation_noise`), rooms from another RIR seed; SNR -5 to 5 dB."""
     from armear_jax import room as R
     from training import data as TD
 
     segment = 3 * 16000
-    speech, speech_lengths = TD._pad_rows(TD.load_speech(None, "test"), segment)
-    noises = [R.industrial_noise(kind, 6 * 16000, seed) for kind in R.NOISE_TYPES for seed in (400, 401)]
+    from armear_jax import datasets as D
+
+    speech, speech_lengths = TD._pad_rows([u.load() for u in D.embedded_speech("test")], segment)
+    noises = [R.evaluation_noise(kind, 6 * 16000, index) for kind in R.NOISE_TYPES for index in (0, 1)]
     noise, noise_lengths = TD._pad_rows(noises, segment)
     rirs = TD.simulate_rirs(seed=9_001, count=4)
     banks = TD.Banks(*(jnp.asarray(x) for x in (speech, speech_lengths, noise, noise_lengths)), jnp.asarray(rirs))
     keys = jax.random.split(jax.random.PRNGKey(5), 8)
-    return jax.vmap(lambda k: TD.mixture(banks, k, segment, (-5.0, 5.0), (0.0, 0.0), 1.0))(keys)  # 2 x [8, N]
+    augment = TD.Augment(snr_db=(-5.0, 5.0), gain_db=(0.0, 0.0))
+    return jax.vmap(lambda k: TD.mixture(banks, k, segment, augment, 1.0, realistic=False))(keys)  # 2 x [8, N]
 
 
 def test_shipped_masks_beat_a_constant_mask_on_held_out_mixtures(held_out_mixtures):

@@ -18,7 +18,7 @@ from armear_jax.vision import FaceDetector  # noqa: E402
 
 @pytest.fixture(scope="module")
 def speech():
-    items = [u for u in D.embedded_speech("test") if u.voice == "flite:rms"][:2]
+    items = [u for u in D.embedded_speech("test") if u.voice == "flite:awb"][:2]
     return np.concatenate([items[0].load(), np.zeros(4800, np.float32), items[1].load()])
 
 

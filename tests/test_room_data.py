@@ -74,18 +74,24 @@ def test_industrial_noise_temporal_character_and_distinctness():
 
 
 def test_every_embedded_utterance_loads_with_its_transcript():
+    from armear_jax import splits
+
     items = D.embedded_speech()
-    assert len(items) == 140 and len({u.voice for u in items}) == 7
-    train, test = D.embedded_speech("train"), D.embedded_speech("test")
-    assert len(train) + len(test) == 140 and not {u.text for u in train} & {u.text for u in test}
+    assert len(items) >= 900 and {u.voice for u in items} == {v for vs in splits.VOICES.values() for v in vs}
+    parts = {split: D.embedded_speech(split) for split in splits.SPLITS}
+    assert sum(len(p) for p in parts.values()) == len(items)
+    texts = {split: {u.text for u in p} for split, p in parts.items()}
+    assert not texts["train"] & texts["test"] and not texts["train"] & texts["validation"]
+    assert not texts["validation"] & texts["test"]
     total = 0.0
     for u in items:
         audio = u.load()
-        assert audio.dtype == np.float32 and audio.ndim == 1 and 0.8 * FS < len(audio) < 6 * FS
-        assert np.all(np.isfinite(audio)) and np.sqrt(np.mean(audio**2)) == pytest.approx(0.05, rel=0.02)
-        assert len(u.text.split()) >= 3 and u.kind in ("harvard", "command")
+        assert audio.dtype == np.float32 and audio.ndim == 1 and 0.5 * FS < len(audio) < 8 * FS
+        # Vorbis moves the RMS of the 0.05-RMS source by a few per cent at most
+        assert np.all(np.isfinite(audio)) and np.sqrt(np.mean(audio**2)) == pytest.approx(0.05, rel=0.05)
+        assert len(u.text.split()) >= 3 and u.kind in ("harvard", "everyday", "command")
         total += len(audio) / FS
-    assert total > 250.0
+    assert total > 2000.0
     with pytest.raises(ValueError, match="split"):
         D.embedded_speech("dev")
 

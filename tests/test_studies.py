@@ -111,7 +111,9 @@ def test_ssl_grid_is_the_papers_and_the_table_counts_within_15_degrees(tmp_path)
         writer.writeheader()
         writer.writerows(rows)
     text = ssl_summary(path, tmp_path)
-    assert "| 0 | 50.0 % | 93.78 % | 50.0 % | 90.43 % | 0.0 % |" in text
+    # each rate with its 95 % Wilson interval: 2 of 4 -> [15.0, 85.0], 0 of 4 -> [0.0, 49.0]
+    assert "| 0 | 50.0 [15.0, 85.0] % | 93.78 % | 50.0 [15.0, 85.0] % | 90.43 % | 0.0 [0.0, 49.0] % |" in text
+    assert text.startswith("**Stale:** commit unknown")  # no marker in tmp_path
 
 
 def _write(path, fields, rows):
@@ -196,10 +198,17 @@ def test_enhancement_summary_recomputes_weighted_means_and_claims(tmp_path):
                                      device=device, masks=masks, reference=16, si_sdr_db=si, si_sdr_filtered_db=si + 9,
                                      input_si_sdr_db=0.0, wer=0.0 if segment else 0.5, words=words,
                                      seconds=seconds, text="x"))
-    text = enhancement_summary(_write(tmp_path / "results.csv", enhancement.FIELDS, rows), tmp_path)
-    assert "| oracle | -5 | 13.5 (19.3) | 9.5 (16.6) |" in text  # (12 * 2 + 14 * 6) / 8, duration-weighted
-    assert "| dnn | 0 | 12.5 (10.5) |" in text  # WER (0.5 * 4 + 0 * 12) / 16 words, in %
+    path = _write(tmp_path / "results.csv", enhancement.FIELDS, rows)
+    text = enhancement_summary(path, tmp_path, allow_stale=True)
+    # (12 * 2 + 14 * 6) / 8, duration-weighted; two mixtures: the bootstrap's extremes are 12 and 14
+    assert "| oracle | -5 | 13.5 [12.0, 14.0] (19.3) | 9.5 [8.0, 10.0] (16.6) |" in text
+    assert "| dnn | 0 | 12.5 [0.0, 50.0] (10.5) |" in text  # WER (0.5 * 4 + 0 * 12) / 16 words, in %
+    assert "16 to 16 words per cell (min and max over the cells); 0 rows without a WER skipped" in text
     assert "SI-SDR, oracle masks: Optim. best (or tied) at 4 of 4 SNRs" in text
+    assert "intervals overlap at 0 of 4 (apart, apart, apart, apart) SNRs" in text  # 13.5 [12, 14] vs 9.5 [8, 10]
+    assert text.startswith("**Stale:** commit unknown")
+    stale = enhancement_summary(path, tmp_path)  # stale results: no verdicts
+    assert "Optim. best" not in stale and "- not checked: results are stale (commit unknown" in stale
     assert (tmp_path / "metrics_vs_snr.png").stat().st_size > 10_000
 
 
@@ -216,9 +225,11 @@ def test_min_wer_summary_takes_the_minimum_over_the_references(tmp_path):
                 rows.append(dict(speech_doa=45.0, segment=0, noise_doa=130.0, noise="drill", snr_db=snr,
                                  device=device, masks="dnn", reference=r, si_sdr_db=5.0, si_sdr_filtered_db=9.0,
                                  estimated_pick=int(r == 7), wer=wer, words=10, seconds=3.0, text="x"))
-    text = min_wer_summary(_write(tmp_path / "results.csv", min_wer.FIELDS, rows), tmp_path)
-    assert "| dnn | -5 | 5.0 (13.2) | 10.0 (25.6) |" in text
-    assert "| Optim. | -5 | 15.0 % | 25.0 % | 5.0 % | 0 % |" in text  # mic 16, the estimated pick (7), the best
+    text = min_wer_summary(_write(tmp_path / "results.csv", min_wer.FIELDS, rows), tmp_path, allow_stale=True)
+    assert "| dnn | -5 | 5.0 [5.0, 5.0] (13.2) | 10.0 [10.0, 10.0] (25.6) |" in text
+    # mic 16, the estimated pick (7), the best; mic 16 best in 0 of 1 mixture: Wilson [0, 79] %
+    assert "| Optim. | -5 | 15.0 [15.0, 15.0] % | 25.0 [25.0, 25.0] % | 5.0 [5.0, 5.0] % | 0 [0, 79] % |" in text
+    assert "10 to 10 words per cell" in text
     assert "Optim.'s minimum WER is the lowest (or tied) at 4 of 4 SNRs (Optim. vs the best static array: 5.0 vs 10.0 %" in text
 
 
@@ -233,7 +244,9 @@ def test_overall_summary_counts_runs_and_improvements(tmp_path):
                  input_text="a", output_text="b")
             for c, (s, d) in enumerate(overall.PAIRS, 1) for snr in (-5.0, 0.0, 5.0, 10.0)]
     text = overall_summary(_write(tmp_path / "results.csv", overall.FIELDS, rows), tmp_path)
-    assert "| -5 | 6 | 100 % | 83 % | 1.0 cm | -5.0 | 1.0 (+6.0) | 3.0 | 40.0 | 10.0 | 0 % |" in text
+    assert ("| -5 | 6 | 100 [61, 100] % | 83 [44, 97] % | 1.0 [1.0, 1.0] cm | -5.0 [-5.0, -5.0] | 1.0 [1.0, 1.0] "
+            "(+6.0 [+6.0, +6.0]) | 3.0 [3.0, 3.0] | 40.0 [40.0, 40.0] | 10.0 [10.0, 10.0] | 0 [0, 39] % |") in text
+    assert "60 to 60 words per line" in text
     assert (tmp_path / "improvement.png").stat().st_size > 10_000
 
 
@@ -272,7 +285,7 @@ def test_reference_selection_summary_scores_each_strategy_at_its_pick(tmp_path):
     np.testing.assert_allclose(got["fixed"], got["best"])
     np.testing.assert_allclose(got["pick_sdr"], [14.0, 15.0])
     text = ref_summary(_write(tmp_path / "results.csv", ref_study.FIELDS, rows), tmp_path)
-    assert "| estimated output SNR (Erdogan) | 2.75 |" in text  # (2 * 1 + 3 * 3) / 4, duration-weighted
+    assert "| estimated output SNR (Erdogan) | 2.75 [2.00, 3.00] |" in text  # (2 * 1 + 3 * 3) / 4, duration-weighted
     assert "| fixed mic 16 (the paper) | -1.00 [-1.00, -1.00] |" in text and "mic 16 in 100 %" in text
     assert (tmp_path / "si_sdr_vs_snr.png").stat().st_size > 5_000
 

@@ -30,17 +30,19 @@ def _optax_promotion():
         yield
 
 
-def test_forty_steps_overfit_four_mixtures_tenfold():
-    # 20 steps reach 6-8x on these mixtures (IRM detail needs more); 40 steps reach 11x
+def test_eighty_steps_overfit_four_mixtures_tenfold():
+    # on these mixtures (level-normalised features, the split's training voices) 40 steps reach 7.8x; 80 steps more
     config = get_config("tiny", model=MaskNetConfig(hidden=128), learning_rate=1e-2, warmup_steps=0,
                         num_steps=10_000, clip_norm=10.0, weight_decay=0.0)
     banks = TD.build_banks(None, None, None, "train", 4, (0.2, 0.9), 0, 8000)
-    batch = TD.make_batch(banks, jax.random.PRNGKey(0), 4, 8000)
+    # the mixtures of the first recipe (no floors, SNR -5 to 15 dB), whose overfitting rate is measured above
+    batch = TD.make_batch(banks, jax.random.PRNGKey(0), 4, 8000, TD.Augment(snr_db=(-5.0, 15.0), gain_db=(-10.0, 10.0)),
+                          realistic=False)
     assert batch.features.shape == (4, 64, 257) and float(batch.irm.min()) >= 0 and float(batch.irm.max()) <= 1
     state = T.create_train_state(config)
     step = jax.jit(lambda s, b: T.train_step(s, b, config))
     losses = []
-    for _ in range(41):  # the 41st call reports the loss after 40 updates
+    for _ in range(81):  # the 81st call reports the loss after 80 updates
         state, metrics = step(state, batch)
         losses.append(float(metrics["loss"]))
     assert losses[0] / losses[-1] >= 10.0, losses

@@ -1,14 +1,14 @@
-"""Regenerate or extend the embedded speech set with Debian's flite and festival voices.
+"""Regenerate or extend the embedded speech set with Debian's flite, festival and espeak-ng voices.
 
-    apt-get install flite festival festvox-us-slt-hts festvox-kallpc16k festvox-kdlpc16k
+    apt-get install flite festival festvox-us-slt-hts festvox-kallpc16k festvox-kdlpc16k espeak-ng
     python -m training.make_speech_set                      # rebuild armear_jax/data/speech
     python -m training.make_speech_set --texts my.txt --out my_set --voices flite:rms festival:cmu_us_slt_arctic_hts
 
-Each text is spoken by `--per-text` voices (rotating through `--voices`), resampled to 16 kHz,
-trimmed of leading and trailing silence, scaled to an RMS of 0.05 and written as 16-bit
-FLAC with a ``transcripts.tsv`` (id, voice, kind, split, text). Texts: Harvard sentences
-(IEEE 1969, lists 1-4) and spoken commands to an industrial robot, the paper's use case.
-Lines of a `--texts` file are ``kind<TAB>split<TAB>text`` or just ``text``.
+Texts come from `training.texts` (each in one split); each split's texts are spoken by that split's voices
+(`armear_jax.splits.VOICES`: every test and validation voice speaks each of its texts, `--per-text` rotating
+training voices each training text). Audio is resampled to 16 kHz, trimmed of leading and trailing silence,
+scaled to an RMS of 0.05 and written as Ogg Vorbis (about 7 kB/s) with a ``transcripts.tsv``
+(id, voice, kind, split, text). Lines of a `--texts` file are ``kind<TAB>split<TAB>text`` or just ``text``.
 """
 
 from __future__ import annotations
@@ -25,58 +25,18 @@ import numpy as np
 import soundfile as sf
 from scipy.signal import resample_poly
 
-HARVARD = [
-    # list 1
-    "The birch canoe slid on the smooth planks.", "Glue the sheet to the dark blue background.",
-    "It's easy to tell the depth of a well.", "These days a chicken leg is a rare dish.",
-    "Rice is often served in round bowls.", "The juice of lemons makes fine punch.",
-    "The box was thrown beside the parked truck.", "The hogs were fed chopped corn and garbage.",
-    "Four hours of steady work faced us.", "A large size in stockings is hard to sell.",
-    # list 2
-    "The boy was there when the sun rose.", "A rod is used to catch pink salmon.",
-    "The source of the huge river is the clear spring.", "Kick the ball straight and follow through.",
-    "Help the woman get back to her feet.", "A pot of tea helps to pass the evening.",
-    "Smoky fires lack flame and heat.", "The soft cushion broke the man's fall.",
-    "The salt breeze came across from the sea.", "The girl at the booth sold fifty bonds.",
-    # list 3
-    "The small pup gnawed a hole in the sock.", "The fish twisted and turned on the bent hook.",
-    "Press the pants and sew a button on the vest.", "The swan dive was far short of perfect.",
-    "The beauty of the view stunned the young boy.", "Two blue fish swam in the tank.",
-    "Her purse was full of useless trash.", "The colt reared and threw the tall rider.",
-    "It snowed, rained, and hailed the same morning.", "Read verse out loud for pleasure.",
-    # list 4
-    "Hoist the load to your left shoulder.", "Take the winding path to reach the lake.",
-    "Note closely the size of the gas tank.", "Wipe the grease off his dirty face.",
-    "Mend the coat before you go out.", "The wrist was badly strained and hung limp.",
-    "The stray cat gave birth to kittens.", "The young girl gave no clear response.",
-    "The meal was cooked before the bell rang.", "What joy there is in living.",
-]
-
-COMMANDS = [
-    "Robot, stop the conveyor belt now.", "Move the gripper ten centimetres to the left.",
-    "Pick up the red box and place it on the pallet.", "Open the gripper slowly.",
-    "Return to the home position.", "Turn the arm toward me.", "Lower the tool by five millimetres.",
-    "Start the welding sequence on station two.", "Pause the current task.", "Resume the inspection cycle.",
-    "Hand me the torque wrench, please.", "Rotate the part by ninety degrees.",
-    "Tighten the four bolts on the cover plate.", "Go to the charging station.",
-    "Check the pressure on line three.", "Slow down, there is a person in the cell.",
-    "Place the screws in the blue bin.", "Increase the speed to fifty percent.",
-    "Move back and wait for my signal.", "Lift the panel and hold it steady.",
-    "Scan the barcode on the next package.", "Close the safety door before you start.",
-    "Drill two holes along the marked line.", "Report the status of the paint robot.",
-    "Take the sample to the quality lab.", "Switch off the vacuum pump.", "Follow me to the loading dock.",
-    "Sort the parts by size and colour.", "Clean the nozzle and run a test shot.", "Shut down the line for maintenance.",
-]
-
-VOICES = ["festival:cmu_us_slt_arctic_hts", "flite:rms", "flite:awb", "festival:kal_diphone", "flite:slt",
-          "flite:kal16", "festival:ked_diphone"]
+from training.texts import corpus  # noqa: E402
 
 
-def default_texts() -> list[tuple[str, str, str]]:
-    """(kind, split, text): Harvard lists 1-3 and commands 1-20 train, list 4 and commands 21-30 test."""
-    harvard = [("harvard", "train" if i < 30 else "test", t) for i, t in enumerate(HARVARD)]
-    commands = [("command", "train" if i < 20 else "test", t) for i, t in enumerate(COMMANDS)]
-    return harvard + commands
+def voices_for(split: str, index: int, per_text: int) -> list[str]:
+    """The voices that speak text `index` of `split`: every test and validation voice (so per-voice WER
+    compares like with like); `per_text` training voices, rotating."""
+    from armear_jax.splits import VOICES
+
+    pool = VOICES[split]
+    if split != "train":
+        return list(pool)
+    return [pool[(index + j * 3) % len(pool)] for j in range(per_text)]
 
 
 def synthesise(voice: str, text: str, sample_rate: int = 16000) -> np.ndarray:
@@ -88,8 +48,10 @@ def synthesise(voice: str, text: str, sample_rate: int = 16000) -> np.ndarray:
             command, stdin = ["flite", "-voice", name, "-t", text, "-o", wav], None
         elif engine == "festival":
             command, stdin = ["text2wave", "-eval", f"(voice_{name})", "-o", wav], text
+        elif engine == "espeak-ng":
+            command, stdin = ["espeak-ng", "-v", name, "-s", "150", "-w", wav, text], None
         else:
-            raise ValueError(f"voice {voice!r}: the engine must be 'flite' or 'festival'.")
+            raise ValueError(f"voice {voice!r}: the engine must be 'flite', 'festival' or 'espeak-ng'.")
         if shutil.which(command[0]) is None:
             raise RuntimeError(f"`{command[0]}` is not installed (apt-get install flite festival ...).")
         subprocess.run(command, input=stdin, text=True, check=True, capture_output=True)
@@ -125,23 +87,28 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "armear_jax/data/speech")
     parser.add_argument("--texts", type=Path, default=None, help="texts file (default: the built-in set)")
-    parser.add_argument("--voices", nargs="+", default=VOICES, help="engine:voice, e.g. flite:rms")
-    parser.add_argument("--per-text", type=int, default=2, help="voices per text (default 2)")
+    parser.add_argument("--voices", nargs="+", default=None,
+                        help="engine:voice, e.g. flite:rms (default: each split's voices of armear_jax.splits)")
+    parser.add_argument("--per-text", type=int, default=2, help="training voices per text (default 2)")
     parser.add_argument("--append", action="store_true", help="add to an existing set instead of rebuilding")
     args = parser.parse_args(argv)
-    texts = default_texts() if args.texts is None else _read_texts(args.texts)
+    texts = corpus() if args.texts is None else _read_texts(args.texts)
     args.out.mkdir(parents=True, exist_ok=True)
     index = args.out / "transcripts.tsv"
     rows = index.read_text().splitlines()[1:] if args.append and index.exists() else []
+    if not args.append:
+        for old in list(args.out.glob("utt*.flac")) + list(args.out.glob("utt*.ogg")):
+            old.unlink()
+    plan = [(kind, split, text, voice) for i, (kind, split, text) in enumerate(texts)
+            for voice in (voices_for(split, i, args.per_text) if args.voices is None
+                          else [args.voices[(i + j * 3) % len(args.voices)] for j in range(args.per_text)])]
     start = len(rows)
-    for i, (kind, split, text) in enumerate(texts):
-        for j in range(args.per_text):
-            voice = args.voices[(i + j * 3) % len(args.voices)]
-            uid = f"utt{len(rows):04d}"
-            audio = synthesise(voice, text)
-            sf.write(args.out / f"{uid}.flac", audio, 16000, subtype="PCM_16")
-            rows.append("\t".join([uid, voice, kind, split, text]))
-            print(f"\r{len(rows) - start}/{len(texts) * args.per_text} {uid} {voice:32s}", end="", file=sys.stderr)
+    for k, (kind, split, text, voice) in enumerate(plan):
+        uid = f"utt{len(rows):04d}"
+        audio = synthesise(voice, text)
+        sf.write(args.out / f"{uid}.ogg", audio, 16000, format="OGG", subtype="VORBIS", compression_level=0.6)
+        rows.append("\t".join([uid, voice, kind, split, text]))
+        print(f"\r{k + 1}/{len(plan)} {uid} {voice:32s}", end="", file=sys.stderr)
     tmp = index.with_suffix(".tmp")
     tmp.write_text("id\tvoice\tkind\tsplit\ttext\n" + "\n".join(rows) + "\n")
     tmp.replace(index)

@@ -33,7 +33,7 @@ from flax import serialization, struct
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from armear_jax.mask_net import MaskNet, init_mask_net, log_magnitude, save_mask_net
+from armear_jax.mask_net import MaskNet, init_mask_net, log_magnitude, normalise_level, save_mask_net
 from armear_jax.masks import ideal_ratio_mask
 from armear_jax.metrics import si_sdr
 from armear_jax.stft import SAMPLE_RATE, istft, stft
@@ -184,6 +184,25 @@ def _progress(step: int, total: int, loss: float, rate: float) -> None:
           file=sys.stderr, flush=True)
 
 
+def data_description(config: TrainConfig) -> str:
+    """One line on what the run trained on (the card's "data")."""
+    from armear_jax import splits
+
+    speech = (f"embedded speech, training speakers {', '.join(splits.SPEAKERS['train'])}" if config.speech_dir is None
+              else f"speech of {config.speech_dir}")
+    noise = (f"{len(splits.TRAINING_NOISES)} noise families ({', '.join(splits.TRAINING_NOISES)}) at "
+             f"{TD.NOISE_SEEDS_PER_KIND['train']} training seeds each" if config.noise_dir is None
+             else f"noise of {config.noise_dir}")
+    rooms = f"{config.num_rooms} simulated rooms" if config.rir_dir is None else f"RIRs of {config.rir_dir}"
+    extras = "; talker tilt, mic high-pass, room tone and self-noise at random levels" if config.realistic else ""
+    return f"{speech} x {noise} x {rooms}{extras}"
+
+
+def augment(config: TrainConfig) -> TD.Augment:
+    """The mixture randomisation of `config` (its SNR and level ranges; the rest `TD.Augment`'s defaults)."""
+    return TD.Augment(snr_db=tuple(config.snr_db), gain_db=tuple(config.gain_db))
+
+
 def validation_quality(state: TrainState, config: TrainConfig, banks: TD.Banks, count: int) -> dict:
     """Mask MSE and SI-SDR (dB) of ``istft(M Y)`` against the reverberant speech image, for the
     network's masks and for the oracle IRM, on `count` fixed validation mixtures."""
@@ -193,12 +212,13 @@ def validation_quality(state: TrainState, config: TrainConfig, banks: TD.Banks, 
 
     @jax.jit
     def one(key):
-        x, b = TD.mixture(banks, key, segment, config.snr_db, config.gain_db, config.reverb_probability)
+        x, b = TD.mixture(banks, key, segment, augment(config), config.reverb_probability, config.realistic)
         spec_x, spec_b = stft(x[None]), stft(b[None])
         spec_y = spec_x + spec_b
         irm = ideal_ratio_mask(spec_x, spec_b)
         masks = jnp.swapaxes(model.apply({"params": state.params, "batch_stats": state.batch_stats},
-                                         jnp.swapaxes(log_magnitude(spec_y), 1, 2), train=False), 1, 2)
+                                         jnp.swapaxes(log_magnitude(normalise_level(spec_y)), 1, 2),
+                                         train=False), 1, 2)
         out = lambda m: istft(m.astype(spec_y.dtype) * spec_y, segment)[0]  # noqa: E731
         return (jnp.mean((masks - irm) ** 2), si_sdr(out(masks), x), si_sdr(out(irm), x), si_sdr(x + b, x))
 
@@ -253,11 +273,11 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
               file=sys.stderr)
     banks = jax.device_put(TD.build_banks(config.speech_dir, config.noise_dir, config.rir_dir, "train",
                                           config.num_rooms, config.rt60, config.data_seed, segment), replicated)
-    val_banks = jax.device_put(TD.build_banks(config.speech_dir, config.noise_dir, config.rir_dir, "test",
+    val_banks = jax.device_put(TD.build_banks(config.speech_dir, config.noise_dir, config.rir_dir, "validation",
                                               max(config.num_rooms // 8, 4), config.rt60, config.data_seed, segment),
                                replicated)
-    batch_args = dict(batch_size=config.batch_size, segment=segment, snr_db=config.snr_db, gain_db=config.gain_db,
-                      reverb_probability=config.reverb_probability)
+    batch_args = dict(batch_size=config.batch_size, segment=segment, augment=augment(config),
+                      reverb_probability=config.reverb_probability, realistic=config.realistic)
     make = jax.jit(lambda b, k: TD.make_batch(b, k, **batch_args), out_shardings=sharded)
     val_keys = [jax.random.fold_in(jax.random.PRNGKey(config.data_seed + 7_919), i)  # a stream apart from training
                 for i in range(max(1, config.val_size // config.batch_size))]
@@ -307,7 +327,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
     quality = validation_quality(state, config, val_banks, config.val_size)
     card = {"config": config.name, "steps": int(state.step), "train_seconds_this_run": elapsed,
             "devices": f"{jax.device_count()} x {jax.devices()[0].device_kind}",
-            "data": "embedded speech (train split) x six industrial noises (seeds 0-7) x simulated RIRs"
+            "data": data_description(config)
             if config.speech_dir is None and config.noise_dir is None and config.rir_dir is None
             else {"speech": config.speech_dir, "noise": config.noise_dir, "rirs": config.rir_dir},
             "final_train_loss": rows[-1]["loss"] if rows else None, **quality,
@@ -335,8 +355,8 @@ def card_markdown(card: dict, config: TrainConfig) -> str:
         f"- Training: {card['steps']} steps of {config.batch_size} x {config.segment_seconds:g} s, AdamW peak "
         f"{config.learning_rate:g}, {config.loss} loss, on {card['devices']}; {card['train_seconds_this_run']:.0f} s "
         "in the last run.",
-        f"- Validation ({config.val_size} fixed mixtures of the test split: unseen texts, unseen noise seeds, "
-        f"other rooms): mask MSE {card['val_mask_mse']:.4f}; SI-SDR of the mixture {card['val_si_sdr_mixture_db']:.2f} dB, "
+        f"- Validation ({config.val_size} fixed mixtures of the validation split: an unseen speaker, unseen texts, "
+        f"unseen noise seeds, other rooms): mask MSE {card['val_mask_mse']:.4f}; SI-SDR of the mixture {card['val_si_sdr_mixture_db']:.2f} dB, "
         f"of DNN-masked speech {card['val_si_sdr_dnn_db']:.2f} dB ({gain:+.2f} dB), of oracle-IRM-masked speech "
         f"{card['val_si_sdr_oracle_irm_db']:.2f} dB.",
         f"- Final training loss {card['final_train_loss']:.4f}.", ""])

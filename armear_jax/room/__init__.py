@@ -36,7 +36,9 @@ from armear_jax.room.shoebox import image_reflection_gains as image_reflection_g
 from armear_jax.room.shoebox import rt60_of as rt60_of
 from armear_jax.room.shoebox import shoebox as shoebox
 from armear_jax.room.industrial import NOISE_TYPES as NOISE_TYPES
+from armear_jax.room.industrial import ALL_NOISE_TYPES as ALL_NOISE_TYPES
 from armear_jax.room.industrial import industrial_noise as industrial_noise
+from armear_jax.room.industrial import evaluation_noise as evaluation_noise
 from armear_jax.room.industrial import spectral_centroid as spectral_centroid
 from armear_jax.room.industrial import spectral_flatness as spectral_flatness
 from armear_jax.room.scenes import ArmDevice as ArmDevice

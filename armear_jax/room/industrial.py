@@ -30,9 +30,11 @@ from scipy.special import expit
 
 from armear_jax.stft import SAMPLE_RATE
 
-__all__ = ["NOISE_TYPES", "industrial_noise", "spectral_centroid", "spectral_flatness"]
+__all__ = ["NOISE_TYPES", "ALL_NOISE_TYPES", "industrial_noise", "evaluation_noise", "spectral_centroid", "spectral_flatness"]
 
 NOISE_TYPES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+# Every kind `industrial_noise` makes (the families' names are also in room.noise_families.FAMILIES).
+ALL_NOISE_TYPES = NOISE_TYPES + ("babble", "music", "ventilation", "impulsive", "coloured", "alarm")
 
 
 def _coloured(rng, n, fs, exponent=0.0, low=0.0, high=None):
@@ -153,14 +155,30 @@ _GENERATORS = dict(zip(NOISE_TYPES, (_vacuum_pump, _drill, _engine, _electric_no
 
 
 def industrial_noise(kind: str, num_samples: int, seed: int = 0, sample_rate: float = SAMPLE_RATE) -> np.ndarray:
-    """`num_samples` of noise `kind` (one of `NOISE_TYPES`) from `seed`: ``[N]`` float32, unit RMS."""
-    if kind not in _GENERATORS:
-        raise ValueError(f"`kind` must be one of {NOISE_TYPES}; got {kind!r}.")
+    """`num_samples` of noise `kind` (one of `ALL_NOISE_TYPES`: the paper's six `NOISE_TYPES`, then the
+    families of `room.noise_families`) from `seed`: ``[N]`` float32, unit RMS."""
+    from armear_jax.room.noise_families import GENERATORS
+
+    if kind not in ALL_NOISE_TYPES:
+        raise ValueError(f"`kind` must be one of {ALL_NOISE_TYPES}; got {kind!r}.")
     if num_samples < 1:
         raise ValueError(f"`num_samples` must be positive; got {num_samples}.")
-    rng = np.random.default_rng([int(seed), NOISE_TYPES.index(kind)])
-    x = _GENERATORS[kind](rng, int(num_samples), float(sample_rate))
+    if seed < 0:
+        raise ValueError(f"`seed` must be >= 0; got {seed}.")
+    rng = np.random.default_rng([int(seed), ALL_NOISE_TYPES.index(kind)])
+    if kind in _GENERATORS:
+        x = _GENERATORS[kind](rng, int(num_samples), float(sample_rate))
+    else:
+        x = GENERATORS[kind](rng, int(num_samples), float(sample_rate), int(seed))
     return (x / (np.sqrt(np.mean(x**2)) + 1e-12)).astype(np.float32)
+
+
+def evaluation_noise(kind: str, num_samples: int, index: int = 0, sample_rate: float = SAMPLE_RATE) -> np.ndarray:
+    """Realisation `index` of the *test* split (`armear_jax.splits.noise_seed`): what every scene, study and
+    demo renders, so no evaluation hears a training realisation. ``[N]`` float32, unit RMS."""
+    from armear_jax.splits import noise_seed
+
+    return industrial_noise(kind, num_samples, noise_seed("test", index), sample_rate)
 
 
 def _mean_power_spectrum(x: np.ndarray, sample_rate: float, n_fft: int = 1024):

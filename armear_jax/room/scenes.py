@@ -24,7 +24,7 @@ import numpy as np
 from armear_jax.room import realism as _realism
 from armear_jax.room.directivity import LOUDSPEAKER, SHOTGUN, Directivity
 from armear_jax.room.fields import diffuse_noise, position_from_doa
-from armear_jax.room.industrial import NOISE_TYPES, industrial_noise
+from armear_jax.room.industrial import NOISE_TYPES, evaluation_noise
 from armear_jax.room.propagation import check_geometry, convolve, room_impulse_response
 from armear_jax.room.scattering import Scatterers
 from armear_jax.room.shoebox import Room, shoebox
@@ -296,7 +296,7 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
     """Render `scene` for each device with the dry `speech` ``[N]``; returns ``{name: Rendered}``.
 
     The noise gain comes from the first four mics of `reference` (default: the first device)
-    and serves every device. Noise signals are `industrial_noise` of each source's kind and
+    and serves every device. Noise signals are `evaluation_noise` (test-split realisations) of each source's kind and
     seed; a diffuse source mixes one independent signal per mic with the sinc coherence.
     `realism` (`room.realism`) sets what the simulated hardware adds: the loudspeakers' responses and the
     talker's level, the mics' true positions and the links' scattering, then per device what its unit records
@@ -325,13 +325,13 @@ def render(scene: Scene, devices: Mapping[str, object], speech: np.ndarray, refe
         noise_image = jnp.zeros_like(speech_image)
         for source, k in zip(scene.noises, k_noise):
             if source.position is None:
-                signals = np.stack([industrial_noise(source.kind, n, source.seed * 1000 + c, sample_rate)
+                signals = np.stack([evaluation_noise(source.kind, n, source.seed * 1000 + c, sample_rate)
                                     for c in range(mics.shape[0])])
                 noise_image = noise_image + diffuse_noise(k, mics, n, sample_rate,
                                                           signals=jnp.asarray(dry_noise(signals, realism)))
             else:
                 axis = jnp.asarray(source.facing(), jnp.float32)
-                signal = jnp.asarray(dry_noise(industrial_noise(source.kind, n, source.seed, sample_rate), realism))
+                signal = jnp.asarray(dry_noise(evaluation_noise(source.kind, n, source.seed, sample_rate), realism))
                 noise_image = noise_image + render_images(
                     room, jnp.asarray(source.position, jnp.float32), mics, signal, k, rir_length, scene.order,
                     scene.tail, source_pattern=source.pattern, source_axis=axis, **patterns)

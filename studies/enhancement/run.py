@@ -51,12 +51,14 @@ QUICK = ((45.0, 230.0, "drill"), (135.0, 230.0, "engine"), (135.0, 330.0, "elect
 
 
 def groups(grid: str) -> list[Group]:
-    """"paper": 4 speech DoAs x 18 noise DoAs x 6 types, 4 segments and 4 SNRs each (6,912 mixtures);
-    "quick": the six `QUICK` groups, one segment, 4 SNRs (24 mixtures)."""
+    """"paper": 4 speech DoAs x 18 noise DoAs x 6 types, 4 segments and 4 SNRs each (6,912 mixtures; speech
+    DoA i speaks segments 4i..4i+3); "quick": the six `QUICK` groups, each its own segment (so a table cell
+    holds six segments, about 450 words), 4 SNRs (24 mixtures)."""
     if grid == "paper":
-        return [Group(s, d, k, (0, 1, 2, 3), SNRS) for s in SPEECH_DOAS for d in NOISE_DOAS for k in NOISES]
+        return [Group(s, d, k, tuple(range(4 * i, 4 * i + 4)), SNRS) for i, s in enumerate(SPEECH_DOAS)
+                for d in NOISE_DOAS for k in NOISES]
     if grid == "quick":
-        return [Group(s, d, k, (0,), SNRS) for s, d, k in QUICK]
+        return [Group(s, d, k, (i,), SNRS) for i, (s, d, k) in enumerate(QUICK)]
     raise ValueError(f"`grid` must be 'quick' or 'paper'; got {grid!r}.")
 
 
@@ -64,13 +66,11 @@ GRIDS = ("quick", "paper")
 
 
 def segment_speech(segment: int) -> tuple[np.ndarray, str]:
-    """Speech segment `segment` (0-3): two shipped test sentences of one voice, 0.3 s apart, and its text."""
-    from armear_jax import datasets as D
+    """Speech segment `segment`: about 70 words (25 s) of one held-out test voice, and its text
+    (`studies.evaluation_data.segment`)."""
+    from studies.evaluation_data import segment as test_segment
 
-    test = D.embedded_speech("test")
-    voice = sorted({u.voice for u in test})[segment]
-    a, b = [u for u in test if u.voice == voice][:2]
-    return np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
+    return test_segment(segment)
 
 
 class Renderer:
@@ -147,7 +147,7 @@ class Renderer:
     def noise_images(self, speech_doa: float, noise_doa: float, noise: str) -> dict[str, np.ndarray]:
         """The noise loudspeaker's image at every device (one noise segment per type): ``{name: [C, N]}``."""
         position = np.asarray(self.R.position_from_doa(noise_doa, NOISE_DISTANCE, NOISE_HEIGHT), float)
-        signal = self.R.dry_noise(self.R.industrial_noise(noise, self.n, 0), self.realism)
+        signal = self.R.dry_noise(self.R.evaluation_noise(noise, self.n, 0), self.realism)
         axis = self.R.NoiseSource(noise, tuple(position)).facing()
         return {name: self._image(device, position, signal, axis, 1000 + int(noise_doa) * 7 + NOISES.index(noise))
                 for name, device in self.devices(speech_doa).items()}

@@ -1,5 +1,8 @@
 """The enhancement tables (SI-SDR and WER per device, mask kind and SNR, beside the paper's), the claim
-checks computed from the rows, and the plots, from ``results.csv``."""
+checks computed from the rows, and the plots, from ``results.csv``.
+
+Every cell carries its 95 % interval: SI-SDR a bootstrap of the duration-weighted mean over the cell's mixtures,
+WER a cluster bootstrap of the word-weighted WER over its segments (`studies.stats`)."""
 
 from __future__ import annotations
 
@@ -9,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.metrics import weighted_mean
+from studies import provenance
+from studies.stats import NAN3, bootstrap_mean, bootstrap_ratio, format_interval, overlap, scale
 
 NAMES = {"optim": "Optim.", "stat_1": "Stat. 1", "stat_2": "Stat. 2", "stat_3": "Stat. 3", "stat_4": "Stat. 4",
          "shotgun": "Shot."}
@@ -59,57 +64,138 @@ def means(rows, metric: str, masks: str) -> dict[str, list[float]]:
     return {d: [mean(_rows_of(rows, d, masks, snr), metric) for snr in SNRS] for d in devices}
 
 
-def _cell(value: float, paper: float | None) -> str:
-    ours = "–" if np.isnan(value) else f"{value:.1f}"
+def interval(rows, metric: str) -> tuple[float, float, float]:
+    """``(mean, low, high)``: `mean` of `rows` with its 95 % interval, a bootstrap over the rows (mixtures) of
+    the duration-weighted SI-SDR, or a cluster bootstrap over segments of the word-weighted WER (%). Rows
+    without a value are skipped; none left gives NaNs."""
+    column = COLUMNS[metric]
+    rows = [r for r in rows if r[column] != ""]
+    if not rows:
+        return NAN3
+    values = np.array([float(r[column]) for r in rows])
+    if metric == "wer":
+        words = np.array([float(r["words"]) for r in rows])
+        return scale(bootstrap_ratio(values * words, words), 100)
+    return bootstrap_mean(values, weights=[float(r["seconds"]) for r in rows])
+
+
+def intervals(rows, metric: str, masks: str) -> dict[str, list[tuple[float, float, float]]]:
+    """``{device: [(mean, low, high) at each SNR]}``, the devices of `means`."""
+    devices = [d for d in NAMES if d != "shotgun" or masks == "dnn"]
+    return {d: [interval(_rows_of(rows, d, masks, snr), metric) for snr in SNRS] for d in devices}
+
+
+def _cell(value, paper: float | None) -> str:
+    """``ours [low, high] (paper's)``; `value` a number or a ``(mean, low, high)``."""
+    value = tuple(value) if isinstance(value, (tuple, list)) else (value, np.nan, np.nan)
+    ours = format_interval(*value)
     return ours if paper is None else f"{ours} ({paper:.1f})"
 
 
-def table(rows, metric: str) -> str:
-    """Markdown: one line per (masks, SNR), one column per device, ours (paper's) in each cell."""
+class _Cells:
+    """The intervals of one table of rows, computed once per (metric, masks)."""
+
+    def __init__(self, rows):
+        self.rows, self._got = rows, {}
+
+    def __call__(self, metric: str, masks: str) -> dict[str, list[tuple[float, float, float]]]:
+        if (metric, masks) not in self._got:
+            self._got[metric, masks] = intervals(self.rows, metric, masks)
+        return self._got[metric, masks]
+
+
+def table(rows, metric: str, cells: _Cells | None = None) -> str:
+    """Markdown: one line per (masks, SNR), one column per device, ours [95 % interval] (paper's) in each cell."""
+    cells = cells or _Cells(rows)
     head = "| masks | SNR (dB) | " + " | ".join(NAMES.values()) + " |"
     lines = [head, "|---|---|" + "---|" * len(NAMES)]
     for masks in ("oracle", "dnn"):
-        ours = means(rows, metric, masks)
+        ours = cells(metric, masks)
         paper = PAPER.get((metric, masks), {})
         for i, snr in enumerate(SNRS):
-            cells = [_cell(ours[d][i], paper.get(d, (None,) * 4)[i]) if d in ours else "–" for d in NAMES]
-            lines.append(f"| {masks} | {snr:g} | " + " | ".join(cells) + " |")
+            row = [_cell(ours[d][i], paper.get(d, (None,) * 4)[i]) if d in ours else "–" for d in NAMES]
+            lines.append(f"| {masks} | {snr:g} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
-def claims(rows) -> list[str]:
-    """The paper's findings checked on our rows, one line each, with the numbers behind the verdict."""
+def wer_counts(rows) -> str:
+    """Under the WER table: the words per cell (min and max over the cells that have a WER) and the rows
+    skipped for want of one."""
+    words, skipped = [], 0
+    for masks in ("oracle", "dnn"):
+        for d in NAMES:
+            if d == "shotgun" and masks != "dnn":
+                continue
+            for snr in SNRS:
+                at = _rows_of(rows, d, masks, snr)
+                skipped += sum(r["wer"] == "" for r in at)
+                if any(r["wer"] != "" for r in at):
+                    words.append(sum(float(r["words"]) for r in at if r["wer"] != ""))
+    counted = f"{min(words):.0f} to {max(words):.0f} words per cell (min and max over the cells)" if words else \
+        "no cell has a WER"
+    return f"WER intervals: cluster bootstrap over segments; {counted}; {skipped} rows without a WER skipped."
+
+
+def _pairs(a, b) -> str:
+    return ", ".join(f"{format_interval(*x)} vs {format_interval(*y)}" for x, y in zip(a, b))
+
+
+def _overlaps(a, b) -> str:
+    """How many of the pairs of intervals overlap, and which ("–" for a pair with a missing value)."""
+    known = [not (np.isnan(x[0]) or np.isnan(y[0])) for x, y in zip(a, b)]
+    flags = [overlap(x, y) if k else None for x, y, k in zip(a, b, known)]
+    words = ", ".join("–" if f is None else "overlap" if f else "apart" for f in flags)
+    return f"{sum(f is True for f in flags)} of {sum(known)} ({words})"
+
+
+def claims(rows, stale: str | None = None, cells: _Cells | None = None) -> list[str]:
+    """The paper's findings checked on our rows, one line each, with the numbers behind the verdict and whether
+    the 95 % intervals of the two means compared overlap (apart: a difference at that level; overlapping: not
+    shown). With `stale` (the reason the results are stale) one line saying they are not checked."""
+    if stale:
+        return [provenance.not_checked(stale)]
+    cells = cells or _Cells(rows)
     out = []
     for metric, better in (("si_sdr", max), ("si_sdr_filtered", max), ("wer", min)):
         for masks in ("oracle", "dnn"):
-            m = means(rows, metric, masks)
+            got = cells(metric, masks)
+            m = {d: [c[0] for c in v] for d, v in got.items()}
             arrays = {d: v for d, v in m.items() if d != "shotgun"}
             if all(np.isnan(v).all() for v in arrays.values()):
                 continue
             others = np.array([arrays[d] for d in arrays if d != "optim"])
             wins = (np.array(arrays["optim"]) >= np.nanmax(others, 0)) if better is max else (
                 np.array(arrays["optim"]) <= np.nanmin(others, 0))
+            rival_of = [[d for d in arrays if d != "optim"][int(k)] for k in (
+                np.nanargmax(others, 0) if better is max else np.nanargmin(others, 0))]
+            rivals = [got[d][i] for i, d in enumerate(rival_of)]
             statics = np.array([arrays[f"stat_{k}"] for k in (1, 2, 3, 4)])
             spread = np.nanmax(statics, 0) - np.nanmin(statics, 0)
             unit = "points" if metric == "wer" else "dB"
             out.append(f"- {LABELS[metric]}, {masks} masks: Optim. best (or tied) at "
                        f"{int(sum(wins))} of 4 SNRs ({', '.join('yes' if w else 'no' for w in wins)}); the static arrays "
-                       f"span {', '.join(f'{s:.1f}' for s in spread)} {unit} at -5/0/5/10 dB.")
+                       f"span {', '.join(f'{s:.1f}' for s in spread)} {unit} at -5/0/5/10 dB. Optim. against the best "
+                       f"other array ({', '.join(NAMES[d] for d in rival_of)}): {_pairs(got['optim'], rivals)}; "
+                       f"intervals overlap at {_overlaps(got['optim'], rivals)} SNRs.")
     for metric in ("si_sdr", "wer"):
-        m = means(rows, metric, "dnn")
+        got = cells(metric, "dnn")
+        m = {d: [c[0] for c in v] for d, v in got.items()}
         if "shotgun" in m and not np.isnan(m["shotgun"]).all():
             ahead = [(o > s) if metric == "si_sdr" else (o < s) for o, s in zip(m["optim"], m["shotgun"])]
             out.append(f"- {LABELS[metric]}, Optim. (DNN masks) against the shotgun: ahead at {sum(ahead)} of 4 SNRs "
-                       f"({', '.join(f'{o:.1f} vs {s:.1f}' for o, s in zip(m['optim'], m['shotgun']))}).")
+                       f"({', '.join(f'{o:.1f} vs {s:.1f}' for o, s in zip(m['optim'], m['shotgun']))}); intervals "
+                       f"{_pairs(got['optim'], got['shotgun'])}, overlapping at "
+                       f"{_overlaps(got['optim'], got['shotgun'])} SNRs.")
     for metric in ("si_sdr", "wer"):
-        o, d = means(rows, metric, "oracle")["optim"], means(rows, metric, "dnn")["optim"]
-        gap = np.abs(np.array(o) - np.array(d))
+        o, d = cells(metric, "oracle")["optim"], cells(metric, "dnn")["optim"]
+        gap = np.abs(np.array([c[0] for c in o]) - np.array([c[0] for c in d]))
         out.append(f"- {LABELS[metric]} of Optim., |oracle - DNN| at -5/0/5/10 dB: "
-                   f"{', '.join(f'{g:.1f}' for g in gap)}.")
+                   f"{', '.join(f'{g:.1f}' for g in gap)}; the two intervals overlap at {_overlaps(o, d)} SNRs.")
     return out
 
 
-def plot(rows, out: Path) -> Path:
+def plot(rows, out: Path, cells: _Cells | None = None) -> Path:
+    """SI-SDR (both references) and WER against SNR per device; shaded: the 95 % intervals."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,8 +205,10 @@ def plot(rows, out: Path) -> Path:
     for col, metric in enumerate(("si_sdr", "si_sdr_filtered", "wer")):
         for row, masks in enumerate(("oracle", "dnn")):
             ax = axes[row, col]
-            for device, values in means(rows, metric, masks).items():
-                ax.plot(SNRS, values, "o-", label=NAMES[device], lw=2.5 if device == "optim" else 1.2)
+            for device, got in (cells or _Cells(rows))(metric, masks).items():
+                got = np.array(got)  # [SNR, (mean, low, high)]
+                line, = ax.plot(SNRS, got[:, 0], "o-", label=NAMES[device], lw=2.5 if device == "optim" else 1.2)
+                ax.fill_between(SNRS, got[:, 1], got[:, 2], color=line.get_color(), alpha=0.12, lw=0)
                 paper = PAPER.get((metric, masks), {}).get(device)
                 if paper is not None and device == "optim":
                     ax.plot(SNRS, paper, "k--", lw=1, label="paper, Optim.")
@@ -146,20 +234,29 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-def summarise(path, out: Path) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown."""
+def summarise(path, out: Path, allow_stale: bool = False) -> str:
+    """Write ``summary.md`` and the plot into `out`; return the Markdown. When the code the results depend on
+    changed after the commit that made them (`studies.provenance`) it starts with a "**Stale:**" line and the
+    claim checks are not made, unless `allow_stale`."""
     rows = load(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    reason = provenance.staleness(Path(path).parent, "enhancement")
+    cells = _Cells(rows)
     mixtures = len({tuple(r[k] for k in ("speech_doa", "segment", "noise_doa", "noise", "snr_db")) for r in rows})
-    text = "\n\n".join([
+    text = "\n\n".join([part for part in [
+        provenance.stale_header(reason),
         f"# Enhancement: {mixtures} mixtures x 6 devices ({len(rows)} rows)",
-        "Each cell: ours (the paper's). SI-SDR in dB against the speech image at mic 16 (duration-weighted):",
-        table(rows, "si_sdr"),
+        "Each cell: ours [95 % bootstrap interval over the cell's mixtures] (the paper's). SI-SDR in dB against "
+        "the speech image at mic 16 (duration-weighted):",
+        table(rows, "si_sdr", cells),
         "SI-SDR in dB against the beamformed speech image w^H x (only noise and artefacts count as error):",
-        table(rows, "si_sdr_filtered"),
+        table(rows, "si_sdr_filtered", cells),
         "WER in % (Whisper base, word-weighted, clipped at 100 % per segment):",
-        table(rows, "wer"),
-        "Claim checks:\n" + "\n".join(claims(rows)),
-        f"![metrics]({plot(rows, out).name})",
-    ])
+        table(rows, "wer", cells),
+        wer_counts(rows),
+        "Claim checks:\n" + "\n".join(claims(rows, None if allow_stale else reason, cells)),
+        f"![metrics]({plot(rows, out, cells).name})",
+    ] if part])
     (out / "summary.md").write_text(text + "\n")
     return text

@@ -1,5 +1,9 @@
 """The overall-system figures (SI-SDR improvement against input SI-SDR, WER improvement) and a table per SNR
-and per configuration, from ``results.csv``."""
+and per configuration, from ``results.csv``.
+
+Every cell carries its 95 % interval over the runs of its line (`studies.stats`): rates a Wilson interval,
+SI-SDR a bootstrap of the duration-weighted mean (the gain paired per run), WER a cluster bootstrap over the
+runs' segments, the face error a bootstrap of its mean."""
 
 from __future__ import annotations
 
@@ -7,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax.metrics import weighted_mean
+from studies import provenance
 from studies.enhancement.summary import load, save_figure
+from studies.stats import bootstrap_mean, bootstrap_ratio, format_interval, scale, wilson
 
 SNRS = (-5.0, 0.0, 5.0, 10.0)
 
@@ -17,19 +22,53 @@ def _f(rows, column) -> np.ndarray:
     return np.array([float(r[column]) if r[column] != "" else np.nan for r in rows])
 
 
+def _rate(flags) -> str:
+    flags = np.asarray(flags, bool)
+    text = format_interval(*scale(wilson(int(flags.sum()), flags.size), 100), digits=0)
+    return text if text == "–" else text + " %"
+
+
+def _wer(wer, words) -> tuple[float, float, float]:
+    return scale(bootstrap_ratio(wer * words, words), 100)
+
+
 def _line(label: str, at: list[dict]) -> str:
     if not at:
         return f"| {label} | 0 |" + " – |" * 9
-    ok = np.mean([r["status"] == "ok" for r in at]) * 100
-    within = np.mean(_f(at, "doa_error_deg") <= 15.0) * 100
-    face = np.nanmean(_f(at, "face_error_m")) * 100 if np.isfinite(_f(at, "face_error_m")).any() else np.nan
+    ok = _rate([r["status"] == "ok" for r in at])
+    within = _rate(_f(at, "doa_error_deg") <= 15.0)  # a run without a DoA counts as a miss
+    face = format_interval(*scale(bootstrap_mean(_f(at, "face_error_m")), 100))
     seconds, words = _f(at, "seconds"), _f(at, "words")
-    si_in, si_out = weighted_mean(_f(at, "input_si_sdr_db"), seconds), weighted_mean(_f(at, "output_si_sdr_db"), seconds)
-    oracle = weighted_mean(_f(at, "oracle_output_si_sdr_db"), seconds)
-    wer_in, wer_out = weighted_mean(_f(at, "input_wer"), words) * 100, weighted_mean(_f(at, "output_wer"), words) * 100
-    worse = np.mean(_f(at, "output_wer") > _f(at, "input_wer")) * 100
-    return (f"| {label} | {len(at)} | {ok:.0f} % | {within:.0f} % | {face:.1f} cm | {si_in:.1f} | {si_out:.1f} "
-            f"({si_out - si_in:+.1f}) | {oracle:.1f} | {wer_in:.1f} | {wer_out:.1f} | {worse:.0f} % |")
+    si_in, si_out = _f(at, "input_si_sdr_db"), _f(at, "output_si_sdr_db")
+    cell = {"in": bootstrap_mean(si_in, weights=seconds), "out": bootstrap_mean(si_out, weights=seconds),
+            "gain": bootstrap_mean(si_out - si_in, weights=seconds),
+            "oracle": bootstrap_mean(_f(at, "oracle_output_si_sdr_db"), weights=seconds)}
+    wer_in, wer_out = _f(at, "input_wer"), _f(at, "output_wer")
+    both = np.isfinite(wer_in) & np.isfinite(wer_out)
+    worse = _rate((wer_out > wer_in)[both])  # over the runs with both WERs
+    return (f"| {label} | {len(at)} | {ok} | {within} | {face} cm | {format_interval(*cell['in'])} | "
+            f"{format_interval(*cell['out'])} ({format_interval(*cell['gain'], signed=True)}) | "
+            f"{format_interval(*cell['oracle'])} | {format_interval(*_wer(wer_in, words))} | "
+            f"{format_interval(*_wer(wer_out, words))} | {worse} |")
+
+
+def _key(row: dict, by: str):
+    return float(row[by]) if by == "snr_db" else int(row[by])
+
+
+def counts(rows, by: str) -> str:
+    """Under a table: the output WER's words per line (min and max over its lines with a WER, "all" left out)
+    and the runs skipped in the WER columns for want of a WER."""
+    words = []
+    for key in sorted({_key(r, by) for r in rows}):
+        at = [r for r in rows if _key(r, by) == key and r["output_wer"] != ""]
+        if at:
+            words.append(sum(float(r["words"]) for r in at))
+    counted = f"{min(words):.0f} to {max(words):.0f} words per line (min and max over the lines)" if words else \
+        "no line has a WER"
+    missing = sum(r["input_wer"] == "" or r["output_wer"] == "" for r in rows)
+    return (f"WER intervals: cluster bootstrap over the runs' segments; {counted}; {missing} runs without a WER "
+            f"skipped in the WER columns.")
 
 
 def table(rows, by: str) -> str:
@@ -72,10 +111,18 @@ def plot(rows, out: Path) -> Path:
     return save_figure(fig, out / "improvement.png")
 
 
-def summarise(path, out: Path) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown."""
+def summarise(path, out: Path, allow_stale: bool = False) -> str:
+    """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
+    the code the results depend on changed after the commit that made them (`studies.provenance`); this
+    summary has no claim checks, so `allow_stale` changes nothing here."""
     rows = load(path)
-    text = "\n\n".join([f"# Overall system: {len(rows)} pipeline runs", "By SNR:", table(rows, "snr_db"),
-                        "By configuration:", table(rows, "case"), f"![improvement]({plot(rows, out).name})"])
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stale = provenance.stale_header(provenance.staleness(Path(path).parent, "overall"))
+    text = "\n\n".join([part for part in [
+        stale, f"# Overall system: {len(rows)} pipeline runs",
+        "Each cell: ours [95 % interval over the line's runs]. By SNR:", table(rows, "snr_db"), counts(rows, "snr_db"),
+        "By configuration:", table(rows, "case"), counts(rows, "case"), f"![improvement]({plot(rows, out).name})"]
+        if part])
     (out / "summary.md").write_text(text + "\n")
     return text

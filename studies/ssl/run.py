@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from studies.evaluation_data import TEST_VOICES, voice_speech
+
 FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "whitened_deg", "whitened_error_deg",
           "plain_deg", "plain_error_deg", "pra_deg", "pra_error_deg"]
 NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
@@ -34,6 +36,11 @@ SECONDS = 3.0  # the paper's three-second segment
 # reproduce (they matched plain SRP-PHAT, as if the masks were empty), while the oracle and plain rows agreed;
 # gpu_run.sh compares the two backends: on jax 0.11.2 / H100 they differ by up to 0.98 at 4 and 256 sequences, so the
 # library's "auto" now means the scan everywhere (armear_jax.mask_net).
+
+
+def speech_voice(doa: float) -> int:
+    """Which test voice talks from `doa`: the voices rotate over the paper's 20-degree DoA steps."""
+    return int(round(doa / 20.0)) % len(TEST_VOICES)
 
 
 def _error(estimate, truth):
@@ -55,10 +62,9 @@ class Images:
         self.mics = A.mic_positions(self.model, jnp.asarray(self.q, jnp.float32))  # nominal: what SSL steers with
         self.device = R.ArmDevice(tuple(map(float, self.q)))
         self.realism = R.IDEAL if realism is None else realism
-        utterances = [u for u in D.embedded_speech("test") if u.voice == "flite:rms"]
-        speech = np.concatenate([u.load() for u in utterances[:3]])
         self.n = int(SECONDS * 16000)
-        self.speech = R.dry_speech(speech[: self.n], self.realism)
+        # Three held-out test voices, rotating over the speech DoAs (studies.evaluation_data).
+        self.speech = [R.dry_speech(voice_speech(k, SECONDS)[0], self.realism) for k in range(len(TEST_VOICES))]
         self.seed = seed
         self._cache: dict = {}
         self.R = R
@@ -95,14 +101,14 @@ class Images:
         key = ("speech", doa)
         if key not in self._cache:
             position = self.R.position_from_doa(doa, 1.5, 0.85 - 0.05)
-            self._cache[key] = self._render(position, self.speech, int(doa) + 1)
+            self._cache[key] = self._render(position, self.speech[speech_voice(doa)], int(doa) + 1)
         return self._cache[key]
 
     def noise_image(self, doa: float, kind: str) -> np.ndarray:
         key = ("noise", doa, kind)
         if key not in self._cache:
             position = self.R.position_from_doa(doa, 2.0, 0.25)
-            signal = self.R.dry_noise(self.R.industrial_noise(kind, self.n, self.seed), self.realism)
+            signal = self.R.dry_noise(self.R.evaluation_noise(kind, self.n, self.seed), self.realism)
             self._cache[key] = self._render(position, signal, 1000 + int(doa) * 7 + NOISES.index(kind))
         return self._cache[key]
 

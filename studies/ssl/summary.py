@@ -1,4 +1,6 @@
-"""The SSL table (share of mixtures localised within ±15°, the paper's "ER₁₅") and plots, from ``results.csv``."""
+"""The SSL table (share of mixtures localised within ±15°, the paper's "ER₁₅") and plots, from ``results.csv``.
+
+Every rate carries its 95 % Wilson interval over the mixtures of its cell (`studies.stats.wilson`)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,9 @@ import csv
 from pathlib import Path
 
 import numpy as np
+
+from studies import provenance
+from studies.stats import format_interval, scale, wilson
 
 PAPER = {"oracle": {-5.0: 89.45, 0.0: 93.78, 5.0: 96.81, 10.0: 98.41},
          "dnn": {-5.0: 79.89, 0.0: 90.43, 5.0: 95.42, 10.0: 98.20}}
@@ -25,18 +30,32 @@ def _rate(rows, column: str) -> tuple[float, int]:
     return (float(np.mean(errors <= 15.0) * 100) if errors.size else float("nan")), int(errors.size)
 
 
+def er15(rows, column: str) -> tuple[float, float, float, int]:
+    """``(rate, low, high, n)``: the share (%) of the `n` rows with a `column` error within ±15° and its 95 %
+    Wilson interval; rows without the column's value (pyroomacoustics skipped) do not count."""
+    errors = np.array([float(r[column]) for r in rows if r[column] != ""])
+    return (*scale(wilson(int(np.sum(errors <= 15.0)), errors.size), 100), int(errors.size))
+
+
+def _ci(rate: tuple, digits: int = 1) -> str:
+    """A rate with its interval, "98.1 [90.2, 99.7] %" ("–" with no rows)."""
+    text = format_interval(*rate[:3], digits=digits)
+    return text if text == "–" else text + " %"
+
+
 def table(rows) -> str:
     snrs = sorted({float(r["snr_db"]) for r in rows})
     lines = ["| SNR (dB) | ours, oracle masks | paper, oracle | ours, DNN masks | paper, DNN | plain SRP-PHAT | "
              "pyroomacoustics SRP | mixtures |", "|---|---|---|---|---|---|---|---|"]
     for snr in snrs:
         at = [r for r in rows if float(r["snr_db"]) == snr]
-        oracle, n = _rate([r for r in at if r["masks"] == "oracle"], "whitened_error_deg")
-        dnn, _ = _rate([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")
-        plain, _ = _rate([r for r in at if r["masks"] == "oracle"], "plain_error_deg")
-        pra, n_pra = _rate([r for r in at if r["masks"] == "oracle"], "pra_error_deg")
-        lines.append(f"| {snr:g} | {_pct(oracle)} | {PAPER['oracle'].get(snr, float('nan')):.2f} % | {_pct(dnn)} | "
-                     f"{PAPER['dnn'].get(snr, float('nan')):.2f} % | {_pct(plain)} | {_pct(pra)} ({n_pra}) | {n} |")
+        oracle = er15([r for r in at if r["masks"] == "oracle"], "whitened_error_deg")
+        dnn = er15([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")
+        plain = er15([r for r in at if r["masks"] == "oracle"], "plain_error_deg")
+        pra = er15([r for r in at if r["masks"] == "oracle"], "pra_error_deg")
+        lines.append(f"| {snr:g} | {_ci(oracle)} | {PAPER['oracle'].get(snr, float('nan')):.2f} % | {_ci(dnn)} | "
+                     f"{PAPER['dnn'].get(snr, float('nan')):.2f} % | {_ci(plain)} | {_ci(pra)} ({pra[3]}) | "
+                     f"{oracle[3]} |")
     return "\n".join(lines)
 
 
@@ -46,9 +65,9 @@ def by_direction(rows) -> str:
     head = "| speech DoA | " + " | ".join(f"{d:g}°" for d in doas) + " |"
     lines = [head, "|---|" + "---|" * len(doas)]
     for masks in ("oracle", "dnn"):
-        cells = [_rate([r for r in rows if float(r["speech_doa"]) == d and r["masks"] == masks],
-                       "whitened_error_deg")[0] for d in doas]
-        lines.append(f"| {masks} | " + " | ".join(_pct(c, 0) for c in cells) + " |")
+        cells = [er15([r for r in rows if float(r["speech_doa"]) == d and r["masks"] == masks],
+                      "whitened_error_deg") for d in doas]
+        lines.append(f"| {masks} | " + " | ".join(_ci(c, 0) for c in cells) + " |")
     return "\n".join(lines)
 
 
@@ -58,18 +77,26 @@ def by_noise(rows) -> str:
     lines = ["| noise | ours, oracle | ours, DNN | plain SRP-PHAT | pyroomacoustics SRP |", "|---|---|---|---|---|"]
     for kind in kinds:
         at = [r for r in rows if r["noise"] == kind]
-        cells = [_rate([r for r in at if r["masks"] == "oracle"], "whitened_error_deg")[0],
-                 _rate([r for r in at if r["masks"] == "dnn"], "whitened_error_deg")[0],
-                 _rate([r for r in at if r["masks"] == "oracle"], "plain_error_deg")[0],
-                 _rate([r for r in at if r["masks"] == "oracle"], "pra_error_deg")[0]]
-        lines.append(f"| {kind} | " + " | ".join(_pct(c) for c in cells) + " |")
+        cells = [er15([r for r in at if r["masks"] == "oracle"], "whitened_error_deg"),
+                 er15([r for r in at if r["masks"] == "dnn"], "whitened_error_deg"),
+                 er15([r for r in at if r["masks"] == "oracle"], "plain_error_deg"),
+                 er15([r for r in at if r["masks"] == "oracle"], "pra_error_deg")]
+        lines.append(f"| {kind} | " + " | ".join(_ci(c) for c in cells) + " |")
     return "\n".join(lines)
 
 
-def summarise(path, out: Path) -> str:
+def summarise(path, out: Path, allow_stale: bool = False) -> str:
+    """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
+    the code the results depend on changed after the commit that made them (`studies.provenance`); this
+    summary has no claim checks, so `allow_stale` changes nothing here."""
     rows = load(path)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    text = f"""## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
+    stale = provenance.stale_header(provenance.staleness(Path(path).parent, "ssl"))
+    head = stale + "\n\n" if stale else ""
+    text = f"""{head}## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
+
+Each cell: ours [95 % Wilson interval over the cell's mixtures]; the paper's beside.
 
 {table(rows)}
 
@@ -98,11 +125,14 @@ def _plot(rows, out: Path) -> None:
                                         ("dnn", "whitened_error_deg", "ours, DNN masks", "s-"),
                                         ("oracle", "plain_error_deg", "plain SRP-PHAT", "^--"),
                                         ("oracle", "pra_error_deg", "pyroomacoustics SRP", "v--")]:
-        values = [_rate([r for r in rows if float(r["snr_db"]) == s and r["masks"] == masks], column)[0] for s in snrs]
-        ax.plot(snrs, values, style, label=label)
+        cells = np.array([er15([r for r in rows if float(r["snr_db"]) == s and r["masks"] == masks], column)[:3]
+                          for s in snrs])  # [SNR, (rate, low, high)]
+        ax.errorbar(snrs, cells[:, 0], yerr=[cells[:, 0] - cells[:, 1], cells[:, 2] - cells[:, 0]], fmt=style,
+                    capsize=3, label=label)
     for masks, style in (("oracle", "k:"), ("dnn", "k-.")):
         ax.plot(snrs, [PAPER[masks].get(s, np.nan) for s in snrs], style, lw=1, label=f"paper, {masks}")
-    ax.set(xlabel="SNR on sub-array A (dB)", ylabel="within ±15° (%)", ylim=(0, 101), title="SSL, arm in Stat. 1")
+    ax.set(xlabel="SNR on sub-array A (dB)", ylabel="within ±15° (%)", ylim=(0, 101),
+           title="SSL, arm in Stat. 1 (bars: 95 % Wilson intervals)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -1,0 +1,260 @@
+"""The study tables' intervals (`studies.stats`) against independent references, and the staleness check
+(`studies.provenance`) on a throwaway git repository. Each test names the bug (mutant) it is there to catch."""
+
+import csv
+import json
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from studies import provenance
+from studies.stats import bootstrap_mean, bootstrap_ratio, format_interval, overlap, wilson
+
+Z95 = 1.959963984540054  # the standard normal's 97.5th percentile
+
+
+# --- bootstrap_mean ------------------------------------------------------------------------------------------
+
+
+def test_bootstrap_mean_is_the_normal_interval_for_many_samples():
+    """Kills: the interval of the values instead of their mean (no 1/sqrt(n)), a 90 % instead of a 95 % level
+    (half-width 16 % short), the bootstrap's average reported instead of the sample mean."""
+    x = np.random.default_rng(7).normal(3.0, 2.0, 400)
+    mean, lo, hi = bootstrap_mean(x)
+    assert mean == pytest.approx(x.mean(), rel=1e-12, abs=1e-12)
+    assert lo < mean < hi
+    half = Z95 * x.std(ddof=1) / np.sqrt(x.size)  # the central limit theorem's 95 % half-width
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.15)
+    assert (lo + hi) / 2 == pytest.approx(mean, abs=0.25 * half)
+
+
+def test_bootstrap_mean_weights_nans_level_and_seed():
+    """Kills: weights ignored, NaNs kept (a NaN mean) or counted as zeros, `level` ignored, the seed ignored."""
+    rng = np.random.default_rng(1)
+    x, w = rng.normal(0, 1, 50), rng.uniform(0.5, 3.0, 50)
+    assert bootstrap_mean(x, weights=w)[0] == pytest.approx(np.sum(w * x) / np.sum(w))
+    assert bootstrap_mean(x, weights=np.full(50, 2.5)) == pytest.approx(bootstrap_mean(x))  # same draws
+    with_nan = np.concatenate([x, [np.nan, np.nan]])
+    assert bootstrap_mean(with_nan, seed=3) == bootstrap_mean(x, seed=3)
+    assert all(math.isnan(v) for v in bootstrap_mean([]))
+    assert all(math.isnan(v) for v in bootstrap_mean([np.nan, np.nan]))
+    wide, narrow = bootstrap_mean(x), bootstrap_mean(x, level=0.5)
+    assert narrow[2] - narrow[1] < 0.6 * (wide[2] - wide[1])  # 0.674 / 1.96 = 0.34 for a normal mean
+    assert bootstrap_mean(x, seed=5) == bootstrap_mean(x, seed=5)  # reproducible
+    assert bootstrap_mean(x, seed=5)[1:] != bootstrap_mean(x, seed=6)[1:]
+    assert bootstrap_mean([4.0]) == (4.0, 4.0, 4.0)
+    with pytest.raises(ValueError, match="same shape"):
+        bootstrap_mean([1.0, 2.0], weights=[1.0])
+
+
+# --- bootstrap_ratio -----------------------------------------------------------------------------------------
+
+
+def _segments(n, seed=2):
+    rng = np.random.default_rng(seed)
+    words = rng.integers(5, 40, n).astype(float)
+    wer = np.clip(rng.gamma(2.0, 0.08, n), 0, 1)
+    return wer * words, words
+
+
+def test_bootstrap_ratio_is_the_corpus_wer_and_shrinks_as_one_over_sqrt_n():
+    """Kills: the mean of the per-segment WERs (segments unweighted by words), an interval that does not
+    shrink with the data (a fixed width, or the per-segment spread without 1/sqrt(n))."""
+    errors, words = _segments(100)
+    ratio, lo, hi = bootstrap_ratio(errors, words)
+    assert ratio == pytest.approx(errors.sum() / words.sum(), rel=1e-12)
+    assert ratio != pytest.approx(np.mean(errors / words), rel=1e-3)  # the unweighted mean differs here
+    assert lo < ratio < hi
+    big = bootstrap_ratio(np.tile(errors, 4), np.tile(words, 4))
+    assert big[0] == pytest.approx(ratio, rel=1e-12)
+    assert 0.4 <= (big[2] - big[1]) / (hi - lo) <= 0.6  # 4x the segments: half the width
+
+
+def test_bootstrap_ratio_resamples_whole_segments():
+    """Kills: errors and words resampled independently (the cluster broken). With the same WER in every
+    segment each resample of whole segments gives that WER exactly, whatever the words."""
+    words = np.array([3.0, 10.0, 25.0, 7.0, 40.0, 12.0])
+    ratio, lo, hi = bootstrap_ratio(0.25 * words, words)
+    assert ratio == pytest.approx(0.25) and lo == pytest.approx(0.25) and hi == pytest.approx(0.25)
+
+
+def test_bootstrap_ratio_drops_nan_rows_and_is_reproducible():
+    """Kills: a NaN WER kept (NaN everywhere) or its words still counted, the seed ignored."""
+    errors, words = _segments(30)
+    e, w = np.append(errors, [np.nan, 3.0]), np.append(words, [50.0, np.nan])
+    assert bootstrap_ratio(e, w) == bootstrap_ratio(errors, words)
+    assert bootstrap_ratio(errors, words, seed=4) == bootstrap_ratio(errors, words, seed=4)
+    assert bootstrap_ratio(errors, words, seed=4)[1:] != bootstrap_ratio(errors, words, seed=9)[1:]
+    assert all(math.isnan(v) for v in bootstrap_ratio([], []))
+    assert all(math.isnan(v) for v in bootstrap_ratio([0.0], [0.0]))  # no words
+
+
+# --- wilson --------------------------------------------------------------------------------------------------
+
+
+def _wilson_reference(k, n, z=Z95):
+    """The closed form (Wilson 1927), written out independently of `studies.stats`."""
+    p = k / n
+    centre = (2 * k + z**2) / (2 * (n + z**2))
+    half = z * math.sqrt(n * p * (1 - p) + z**2 / 4) / (n + z**2)
+    return centre - half, centre + half
+
+
+@pytest.mark.parametrize("k, n", [(0, 4), (2, 4), (4, 4), (53, 54), (49, 54), (1, 1), (0, 1), (300, 1000)])
+def test_wilson_matches_the_closed_form(k, n):
+    """Kills: the Wald interval p ± z sqrt(p(1-p)/n) (zero width at 0 and n of n), the wrong z, the centre
+    taken as p."""
+    p, lo, hi = wilson(k, n)
+    ref_lo, ref_hi = _wilson_reference(k, n)
+    assert p == pytest.approx(k / n)
+    assert lo == pytest.approx(max(ref_lo, 0.0), abs=1e-12) and hi == pytest.approx(min(ref_hi, 1.0), abs=1e-12)
+    assert 0.0 <= lo <= p <= hi <= 1.0 and hi > lo
+
+
+def test_wilson_agrees_with_scipy_and_names_bad_input():
+    """Kills: a level other than the one asked for (checked at 90 % as well)."""
+    stats = pytest.importorskip("scipy.stats")
+    for k, n in ((0, 10), (3, 10), (17, 54), (54, 54), (812, 1944)):
+        for level in (0.95, 0.9):
+            ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+            _, lo, hi = wilson(k, n, level=level)
+            assert (lo, hi) == pytest.approx((ci.low, ci.high), abs=1e-9)
+    assert all(math.isnan(v) for v in wilson(0, 0))
+    with pytest.raises(ValueError, match="successes"):
+        wilson(5, 4)
+
+
+# --- format_interval and overlap -----------------------------------------------------------------------------
+
+
+def test_format_interval():
+    """Kills: digits ignored, the bounds swapped, NaN printed as "nan"."""
+    assert format_interval(12.34, 11.81, 12.93) == "12.3 [11.8, 12.9]"
+    assert format_interval(12.34, 11.81, 12.93, digits=2) == "12.34 [11.81, 12.93]"
+    assert format_interval(1.25, -0.5, 2.0, signed=True) == "+1.2 [-0.5, +2.0]"
+    assert format_interval(float("nan"), float("nan"), float("nan")) == "–"
+    assert format_interval(3.0, float("nan"), float("nan")) == "3.0"
+    assert overlap((1, 0, 2), (3, 1.5, 4)) and not overlap((1, 0, 2), (3, 2.5, 4))
+    assert not overlap((3, 2.5, 4), (1, 0, 2))
+
+
+# --- staleness -----------------------------------------------------------------------------------------------
+
+
+def _git(root, *args):
+    out = subprocess.run(["git", "-C", str(root), "-c", "user.name=t", "-c", "user.email=t@example.org",
+                          "-c", "commit.gpgsign=false", *args], capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
+def _commit_file(root, path, text):
+    (root / path).parent.mkdir(parents=True, exist_ok=True)
+    (root / path).write_text(text)
+    _git(root, "add", path)
+    _git(root, "commit", "-q", "-m", f"change {path}")
+    return _git(root, "rev-parse", "--short", "HEAD")
+
+
+@pytest.fixture
+def repo(tmp_path, monkeypatch):
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path))
+    root = tmp_path / "repo"
+    root.mkdir()
+    _git(root, "init", "-q")
+    _commit_file(root, "armear_jax/a.py", "x = 1\n")
+    return root
+
+
+def test_staleness_follows_the_study_code_in_a_git_repo(repo):
+    """Kills: no path filter (any later commit makes it stale), the wrong study's paths, "+dirty" not stripped,
+    the commit range reversed (HEAD..commit), provenance.json not preferred."""
+    made = _commit_file(repo, "studies/ssl/run.py", "run = 1\n")
+    folder = repo / "results"
+    folder.mkdir()
+    (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": made}))
+    assert provenance.results_commit(folder) == made
+    assert provenance.staleness(folder, "ssl", root=repo) is None  # current
+    (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": made + "+dirty"}))
+    assert provenance.staleness(folder, "ssl", root=repo) is None  # "+dirty" is that commit
+    _commit_file(repo, "README.md", "docs\n")  # unrelated to any study
+    _commit_file(repo, "studies/enhancement/run.py", "e = 1\n")  # another study's code
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+    stale = provenance.staleness(folder, "min_wer", root=repo)  # min_wer depends on the enhancement run
+    later = _git(repo, "rev-parse", "--short", "HEAD")
+    assert stale is not None and later in stale
+    changed = _commit_file(repo, "armear_jax/a.py", "x = 2\n")
+    reason = provenance.staleness(folder, "ssl", root=repo)
+    date = _git(repo, "log", "-1", "--format=%cs")
+    assert reason == (f"made at {made}+dirty, before {changed} ({date}) changed armear_jax/ or "
+                      f"studies/ssl/run.py")
+    (folder / "provenance.json").write_text(json.dumps({"commit": changed}))  # preferred over realism.json
+    assert provenance.results_commit(folder) == changed
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+
+
+def test_staleness_unknown_commit_and_no_git(repo, tmp_path, monkeypatch):
+    """Kills: an unmarked folder taken as current, an unknown commit taken as current (git's error swallowed
+    as "no changes"), an exception when git is missing or the root is not a repository."""
+    folder = tmp_path / "results"
+    folder.mkdir()
+    assert provenance.results_commit(folder) is None
+    assert provenance.staleness(folder, "ssl", root=repo).startswith("commit unknown")
+    (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": ""}))  # written outside git
+    assert provenance.staleness(folder, "ssl", root=repo).startswith("commit unknown")
+    (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": "deadbee"}))
+    assert provenance.staleness(folder, "ssl", root=repo) == "commit unknown: deadbee is not in this repository"
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    assert provenance.staleness(folder, "ssl", root=plain) is None  # not a git repository
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no git at all
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+
+
+def test_study_code_names_existing_paths():
+    """Kills: a typo in a path (git would never see it change), a study without the library or its run."""
+    assert set(provenance.STUDY_CODE) == {"ssl", "enhancement", "min_wer", "overall", "reference_selection",
+                                          "pose_optimisation"}
+    for study, paths in provenance.STUDY_CODE.items():
+        assert "armear_jax/" in paths and f"studies/{study}/run.py" in paths
+        assert all((provenance.ROOT / p).exists() for p in paths)
+    for study in ("min_wer", "overall"):
+        assert "studies/enhancement/run.py" in provenance.STUDY_CODE[study]
+
+
+def test_a_current_summary_checks_its_claims_and_a_stale_one_does_not(tmp_path):
+    """Kills: the stale header printed for current results, claims checked on stale ones, the marker read
+    from somewhere other than the results' folder."""
+    if shutil.which("git") is None or subprocess.run(["git", "-C", str(provenance.ROOT), "rev-parse", "HEAD"],
+                                                     capture_output=True).returncode != 0:
+        pytest.skip("this checkout is not a git repository")
+    from studies.enhancement import run as enhancement
+    from studies.enhancement.summary import summarise
+
+    rows = [dict(speech_doa=45.0, segment=segment, noise_doa=130.0, noise="drill", snr_db=snr, device=device,
+                 masks=masks, reference=16, si_sdr_db=10.0 + segment + (3.0 if device == "optim" else 0.0),
+                 si_sdr_filtered_db=20.0, input_si_sdr_db=0.0, wer="" if segment == 2 else 0.1, words=10,
+                 seconds=3.0, text="x")
+            for segment in (0, 1, 2) for snr in (-5.0, 0.0, 5.0, 10.0) for device in enhancement.DEVICES
+            for masks in (("none",) if device == "shotgun" else ("oracle", "dnn"))]
+    folder = tmp_path / "results"
+    folder.mkdir()
+    with open(folder / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=enhancement.FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    head = subprocess.run(["git", "-C", str(provenance.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+    (folder / "provenance.json").write_text(json.dumps({"commit": head + "+dirty"}))
+    text = summarise(folder / "results.csv", tmp_path / "out")
+    assert "**Stale:**" not in text and "not checked" not in text
+    assert "SI-SDR, oracle masks: Optim. best (or tied) at 4 of 4 SNRs" in text
+    assert "20 to 20 words per cell (min and max over the cells); 44 rows without a WER skipped" in text
+    (folder / "provenance.json").unlink()
+    stale = summarise(folder / "results.csv", tmp_path / "out")
+    assert stale.startswith("**Stale:** commit unknown") and "Optim. best" not in stale
+    assert "- not checked: results are stale (commit unknown" in stale
