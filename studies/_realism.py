@@ -64,4 +64,32 @@ def claim(out: Path, realism: str):
         tmp = marker.with_suffix(".tmp")
         tmp.write_text(json.dumps(record | {"commit": _commit()}, indent=2))
         os.replace(tmp, marker)
+    _write_provenance(out, realism)
     return preset
+
+
+def _masker_digest() -> str:
+    """The first 12 hex digits of the shipped masker weights' SHA-256 (what the DNN rows ran with)."""
+    import hashlib
+    from importlib import resources
+
+    path = Path(str(resources.files("armear_jax") / "data" / "mask_net_small.msgpack"))
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12] if path.is_file() else ""
+
+
+def _write_provenance(out: Path, realism: str) -> None:
+    """``provenance.json``: the commit, the command and the masker of the run that started `out` (kept on resume;
+    a resume under another commit is added to ``resumed``)."""
+    import sys
+
+    path = Path(out) / "provenance.json"
+    now = {"commit": _commit(), "argv": sys.argv, "realism": realism, "masker_sha256": _masker_digest()}
+    if path.exists():
+        record = json.loads(path.read_text())
+        if record.get("commit") != now["commit"] or record.get("masker_sha256") != now["masker_sha256"]:
+            record.setdefault("resumed", []).append(now)
+    else:
+        record = now
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=2))
+    os.replace(tmp, path)

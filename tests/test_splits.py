@@ -155,3 +155,28 @@ def test_realistic_mixtures_carry_a_floor_and_a_high_pass():
     low = lambda s: np.sum(np.abs(np.fft.rfft(np.asarray(s)))[1:20] ** 2) / np.sum(np.asarray(s) ** 2)  # noqa: E731
     x_plain, _ = TD.mixture(silent, key, FS, TD.Augment(), 0.0, realistic=False)
     assert low(x) < low(x_plain)
+
+
+def test_study_segments_are_long_disjoint_and_rotate_the_test_voices():
+    """Each segment holds at least 70 words of one test voice and fits Whisper's 30 s window; no two share an
+    utterance (so a table cell of six segments holds over 400 different words)."""
+    from studies import evaluation_data as E
+
+    seen = set()
+    for k in range(E.num_segments()):
+        audio, text = E.segment(k)
+        ids = E.segment_ids(k)
+        voices = {u.voice for u in D.embedded_speech("test") if u.id in ids}
+        assert voices == {E.TEST_VOICES[k % len(E.TEST_VOICES)]}
+        assert len(text.split()) >= E.SEGMENT_WORDS and len(audio) <= 30 * FS
+        assert not seen & set(ids)
+        seen |= set(ids)
+
+
+def test_clean_wer_chunks_keep_every_word_under_the_length_limit():
+    from studies.clean_wer.__main__ import chunks
+
+    utterances = [u for u in D.embedded_speech("validation")][:12]
+    clips = chunks(utterances, seconds=8.0)
+    assert " ".join(t for _, t in clips) == " ".join(u.text for u in utterances)
+    assert all(len(a) <= 8 * FS for a, _ in clips[:-1]) and len(clips) > 1

@@ -147,10 +147,11 @@ def draw_rooms(seed: int, count: int, rt60_range=(0.2, 1.0)) -> Rooms:
     return Rooms(sizes, rt60, mics, np.stack(sources, 1))
 
 
-def simulate_rirs(seed: int, count: int, rt60_range=(0.2, 1.0), length: int = int(RIR_SECONDS * SAMPLE_RATE)):
-    """`count` RIR pairs ``[R, 2, L]`` (talker -> mic, noise -> mic) in the rooms of `draw_rooms`; image
-    sources to order 6 plus the stochastic tail."""
-    rooms = draw_rooms(seed, count, rt60_range)
+def simulate_rirs(seed: int, count: int, rt60_range=(0.2, 1.0), length: int = int(RIR_SECONDS * SAMPLE_RATE),
+                  rooms: Rooms | None = None):
+    """`count` RIR pairs ``[R, 2, L]`` (talker -> mic, noise -> mic) in the rooms of `draw_rooms` (or the
+    given `rooms`); image sources to order 6 plus the stochastic tail."""
+    rooms = draw_rooms(seed, count, rt60_range) if rooms is None else rooms
     alpha = np.array([float(R.absorption_from_rt60(size, t)) for size, t in zip(rooms.sizes, rooms.rt60)])
 
     @jax.jit
@@ -159,9 +160,22 @@ def simulate_rirs(seed: int, count: int, rt60_range=(0.2, 1.0), length: int = in
         return jnp.stack([R.room_impulse_response(room, pair[i], mic[None], length, 6, tail=True,
                                                   key=jax.random.fold_in(key, i))[0] for i in range(2)])
 
-    keys = jax.random.split(jax.random.PRNGKey(seed), count)
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(rooms.rt60))
     args = [jnp.asarray(x, jnp.float32) for x in (rooms.sizes, alpha, rooms.mics, rooms.sources)]
     return jax.lax.map(lambda a: one(*a), (*args, keys))
+
+
+def rooms_in(size, rt60: float, count: int, seed: int) -> Rooms:
+    """`count` placements (mic and two sources, as `draw_rooms`) in one shoebox of `size` and `rt60`."""
+    rng = np.random.default_rng([seed, 29])
+    sizes = np.tile(np.asarray(size, float), (count, 1))
+    mics = rng.uniform(0.5, sizes - 0.5)
+    sources = []
+    for _ in range(2):
+        direction = rng.standard_normal((count, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        sources.append(np.clip(mics + rng.uniform(0.5, 3.0, (count, 1)) * direction, 0.3, sizes - 0.3))
+    return Rooms(sizes, np.full(count, float(rt60)), mics, np.stack(sources, 1))
 
 
 def rir_seed(seed: int, split: str) -> int:
