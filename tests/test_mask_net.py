@@ -115,13 +115,14 @@ def held_out_mixtures():
     rirs = TD.simulate_rirs(seed=9_001, count=4)
     banks = TD.Banks(*(jnp.asarray(x) for x in (speech, speech_lengths, noise, noise_lengths)), jnp.asarray(rirs))
     keys = jax.random.split(jax.random.PRNGKey(5), 8)
-    augment = TD.Augment(snr_db=(-5.0, 5.0), gain_db=(0.0, 0.0))
-    return jax.vmap(lambda k: TD.mixture(banks, k, segment, augment, 1.0, realistic=False))(keys)  # 2 x [8, N]
+    augment = TD.Augment(snr_db=(-5.0, 5.0), gain_db=(0.0, 0.0))  # with room tone and self-noise, as recorded
+    return jax.vmap(lambda k: TD.mixture(banks, k, segment, augment, 1.0))(keys)  # 2 x [8, N]
 
 
 def test_shipped_masks_beat_a_constant_mask_on_held_out_mixtures(held_out_mixtures):
     """The shipped `small` masker against the constant mask 0.5 (whose masked output is the mixture): at least
-    4 dB more SI-SDR on average (its validation card says +8.45 dB) and half the constant mask's MSE to the IRM."""
+    4 dB more SI-SDR on average and half the constant mask's MSE to the IRM (a masker that ignores its input
+    gains 0 dB; the card's figures per condition are in docs/masker_card.md)."""
     from armear_jax import istft, si_sdr, stft
     from armear_jax.masks import ideal_ratio_mask
 

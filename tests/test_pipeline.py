@@ -18,7 +18,7 @@ from armear_jax.vision import FaceDetector  # noqa: E402
 
 @pytest.fixture(scope="module")
 def speech():
-    items = [u for u in D.embedded_speech("test") if u.voice == "flite:awb"][:2]
+    items = [u for u in D.embedded_speech("validation") if u.voice == "flite:rms"][:2]
     return np.concatenate([items[0].load(), np.zeros(4800, np.float32), items[1].load()])
 
 
@@ -63,7 +63,8 @@ def test_the_whole_pipeline_at_0_db_in_a_small_room(small_room_run):
     start = float(aj.si_sdr(result.first.audio[ref], result.first.speech[ref]))
     listening = float(aj.si_sdr(result.second.audio[ref], result.second.speech[ref]))
     enhanced = float(aj.si_sdr(result.enhanced, result.second.speech[ref]))
-    # moving helps (measured 1.1 -> 4.8 dB at mic 16) and the MVDR helps at the same pose (4.8 -> 10.8 dB); an
+    # moving helps (measured 1.1 -> 4.8 dB at mic 16 with the first masker and noise seed; the margins were kept
+    # for the retrained masker and the test-split noise) and the MVDR helps at the same pose (4.8 -> 10.8 dB); an
     # MVDR that passes mic 16 through, or a masker that gives up, fails the second margin. (At 10 dB input the
     # MVDR sits below mic 16 at the listening pose here, 12.7 against 14.9 dB: the reference is the reverberant
     # image, which a 32 ms STFT cannot reproduce, so that level cannot show the beamformer at work.)

@@ -1,0 +1,88 @@
+"""Copy each study's current results (its ``summary.md``) into its README, with where and when they were made.
+
+    python -m studies.current_tables            # rewrites the <!-- current:STUDY --> blocks of the READMEs
+
+For each study the folder in `CURRENT` is summarised again (`summarise`), and the block says the folder, the
+commit and masker that made it, and whether it is stale (`studies.provenance`). A README without the markers
+gets the block right under its title. Everything below a block was measured before it and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+CURRENT = {  # study -> its results folder (relative to studies/<study>/)
+    "ssl": "results/quick-lab",
+    "enhancement": "results/quick-lab",
+    "min_wer": "results/quick-lab",
+    "overall": "results/quick-lab",
+}
+
+
+def _summarise(study: str, folder: Path) -> str:
+    if study == "ssl":
+        from studies.ssl.summary import summarise
+    elif study == "enhancement":
+        from studies.enhancement.summary import summarise
+    elif study == "min_wer":
+        from studies.min_wer.summary import summarise
+    else:
+        from studies.overall.summary import summarise
+    return summarise(folder / "results.csv", folder)
+
+
+def block(study: str) -> str | None:
+    """The Markdown block of `study`, or None when its folder has no results yet."""
+    from studies.provenance import staleness
+
+    folder = HERE / study / CURRENT[study]
+    if not (folder / "results.csv").is_file():
+        return None
+    record = {}
+    if (folder / "provenance.json").is_file():
+        record = json.loads((folder / "provenance.json").read_text())
+    stale = staleness(folder, study)
+    head = (f"Current results: `{CURRENT[study]}`, commit {record.get('commit', 'unknown')}, realism "
+            f"{record.get('realism', 'unknown')}, masker sha256 {record.get('masker_sha256', 'unknown')}; "
+            + (f"**stale** ({stale})." if stale else "current (no change to the code they describe since)."))
+    return head + "\n\n" + _summarise(study, folder).strip()
+
+
+def write_readmes() -> list[Path]:
+    changed = []
+    for study in CURRENT:
+        text_block = block(study)
+        if text_block is None:
+            continue
+        readme = HERE / study / "README.md"
+        text = original = readme.read_text()
+        start, end = f"<!-- current:{study} -->", f"<!-- /current:{study} -->"
+        if start in text and end in text:
+            head, rest = text.split(start, 1)
+            text = head + start + "\n" + text_block + "\n" + end + rest.split(end, 1)[1]
+        else:
+            title, _, body = text.partition("\n")
+            text = (f"{title}\n\n## Current results (test speakers, test noise realisations, `lab`)\n\n{start}\n"
+                    f"{text_block}\n{end}\n\nThe sections below were measured before the splits of issue 23 (their "
+                    f"speech and noise overlapped the masker's training data) and are kept as history.\n{body}")
+        if text != original:
+            tmp = readme.with_suffix(".tmp")
+            tmp.write_text(text)
+            tmp.replace(readme)
+            changed.append(readme)
+    return changed
+
+
+def main(argv=None) -> int:
+    argparse.ArgumentParser(description=__doc__.split("\n")[0]).parse_args(argv)
+    for path in write_readmes():
+        print("rewrote", path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
