@@ -115,9 +115,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--weights", nargs="*", default=[None], help="mask_net .msgpack files (default: shipped)")
     parser.add_argument("--count", type=int, default=COUNT, help=f"mixtures per condition (default {COUNT})")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
+    parser.add_argument("--markdown", type=Path, default=None, help="write the table here (atomically)")
     args = parser.parse_args(argv)
     results = evaluate(args.weights, args.count)
     print(markdown(results))
+    if args.markdown is not None:
+        tmp = args.markdown.with_suffix(".tmp")
+        tmp.write_text(f"{len(CONDITIONS)} conditions x {args.count} mixtures; SI-SDR (dB) and mask MSE, mean "
+                       f"[95 % bootstrap interval]; `python -m training.evaluate --count {args.count}`.\n\n"
+                       + markdown(results) + "\n")
+        tmp.replace(args.markdown)
     if args.json is not None:
         tmp = args.json.with_suffix(".tmp")
         tmp.write_text(json.dumps(results, indent=2))
