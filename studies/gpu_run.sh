@@ -40,7 +40,7 @@ for study in ${STUDY:-ssl}; do
   elif [ "$study" = enhancement ]; then  # SI-SDR only: no Whisper on that machine
     mkdir -p "$OUT/enhancement_paper"
     resume studies/enhancement/results/paper/results.csv "$OUT/enhancement_paper"
-    timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --realism "${REALISM:-ideal}" --no-asr --batch "${BATCH:-40}" \
+    timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --realism "${REALISM:-ideal}" --no-asr --batch "${BATCH:-32}" \
       --out "$OUT/enhancement_paper" 2>&1 | grep -v warp > "$OUT/enhancement_paper/log.txt"
     head -5 "$OUT/enhancement_paper/log.txt"; grep "^\[" "$OUT/enhancement_paper/log.txt" | tail -3
     tail -25 "$OUT/enhancement_paper/log.txt"

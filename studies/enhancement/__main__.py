@@ -1,5 +1,5 @@
 """python -m studies.enhancement --grid quick|paper [--realism lab|ideal|ideal+EFFECT] [--snrs -5,0] [--out DIR]
-[--no-asr] [--batch 20] [--limit N]
+[--no-asr] [--batch 2] [--limit N]
 
 Runs (or resumes) the enhancement experiment, then writes summary.md and its plots."""
 
@@ -20,7 +20,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/enhancement/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
-    parser.add_argument("--batch", type=int, default=20, help="mixtures per jitted call (GPU: 40-80)")
+    parser.add_argument("--batch", type=int, default=2,
+                        help="mixtures per jitted call: each 25 s mixture holds about 1.4 GB (GPU, 80 GB: 32)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
     parser.add_argument("--snrs", type=lambda t: tuple(float(v) for v in t.split(",")), default=None,
                         help="only these SNRs of the grid, e.g. -5,0 (default: all)")

@@ -1,4 +1,4 @@
-"""python -m studies.min_wer --grid quick|paper [--realism lab|ideal] [--out DIR] [--batch 10] [--limit N]
+"""python -m studies.min_wer --grid quick|paper [--realism lab|ideal] [--out DIR] [--batch 1] [--limit N]
 
 Runs (or resumes) the minimum-WER-over-references experiment, then writes summary.md and its plot."""
 
@@ -18,7 +18,8 @@ def main() -> None:
     _realism.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/min_wer/results/GRID (ideal) or GRID-lab")
-    parser.add_argument("--batch", type=int, default=10, help="mixtures per jitted call")
+    parser.add_argument("--batch", type=int, default=1,
+                        help="mixtures per jitted call (every reference of a 25 s mixture: several GB each)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
     args = parser.parse_args()
     out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
