@@ -137,13 +137,17 @@ def draw_rooms(seed: int, count: int, rt60_range=(0.2, 1.0)) -> Rooms:
         if splits.room_allowed_for_training(size, t):
             sizes.append(size)
             rt60.append(t)
-    sizes, rt60 = np.array(sizes), np.array(rt60)
+    return _placed(rng, np.array(sizes), np.array(rt60))
+
+
+def _placed(rng, sizes: np.ndarray, rt60: np.ndarray) -> Rooms:
+    """`Rooms` of `sizes` ``[R, 3]``: a mic 0.5 m or more from the walls, two sources 0.5-3 m from it."""
     mics = rng.uniform(0.5, sizes - 0.5)
     sources = []
     for _ in range(2):
-        direction = rng.standard_normal((count, 3))
+        direction = rng.standard_normal((len(sizes), 3))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        sources.append(np.clip(mics + rng.uniform(0.5, 3.0, (count, 1)) * direction, 0.3, sizes - 0.3))
+        sources.append(np.clip(mics + rng.uniform(0.5, 3.0, (len(sizes), 1)) * direction, 0.3, sizes - 0.3))
     return Rooms(sizes, rt60, mics, np.stack(sources, 1))
 
 
@@ -168,14 +172,7 @@ def simulate_rirs(seed: int, count: int, rt60_range=(0.2, 1.0), length: int = in
 def rooms_in(size, rt60: float, count: int, seed: int) -> Rooms:
     """`count` placements (mic and two sources, as `draw_rooms`) in one shoebox of `size` and `rt60`."""
     rng = np.random.default_rng([seed, 29])
-    sizes = np.tile(np.asarray(size, float), (count, 1))
-    mics = rng.uniform(0.5, sizes - 0.5)
-    sources = []
-    for _ in range(2):
-        direction = rng.standard_normal((count, 3))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        sources.append(np.clip(mics + rng.uniform(0.5, 3.0, (count, 1)) * direction, 0.3, sizes - 0.3))
-    return Rooms(sizes, np.full(count, float(rt60)), mics, np.stack(sources, 1))
+    return _placed(rng, np.tile(np.asarray(size, float), (count, 1)), np.full(count, float(rt60)))
 
 
 def rir_seed(seed: int, split: str) -> int:
