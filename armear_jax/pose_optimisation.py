@@ -121,8 +121,8 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
                realism: _realism.Realism = _realism.IDEAL) -> PoseScene:
     """A `PoseScene` from a `room.Scene` (talker, point noise sources, SNR on sub-array A).
 
-    `speech` ``[N]`` gives the talker's spectrum (default: the shipped test utterances); each noise's
-    comes from its `industrial_noise`. The noise level follows the paper's rule at sub-array A (on
+    `speech` ``[N]`` gives the talker's spectrum (default: ten training utterances); each noise's comes
+    from its `evaluation_noise` (as `room.render`). The noise level follows the paper's rule at sub-array A (on
     the base, so the same for every pose); the sensor floor is `floor_db` below that noise power.
     Noise only as a `NoiseSource` with a position (a diffuse source is refused). `directivity` scores the
     sources with their patterns (the renderer's loudspeakers); off by default: it made the SINR optimisation
@@ -135,7 +135,7 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     from armear_jax.arm.kinematics import build_arm, mic_positions
     from armear_jax.room.scenes import dry_noise, dry_speech
     from armear_jax.arm.poses import named_pose
-    from armear_jax.room.industrial import industrial_noise
+    from armear_jax.room.industrial import evaluation_noise
 
     if any(n.position is None for n in scene.noises):
         raise ValueError("`pose_scene` scores point noise sources; a diffuse NoiseSource (position None) is not "
@@ -146,7 +146,8 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     if speech is None:
         from armear_jax.datasets import embedded_speech
 
-        speech = np.concatenate([u.load() for u in embedded_speech("test")[:10]])
+        # training speech: the objective's spectra never come from a test speaker
+        speech = np.concatenate([u.load() for u in embedded_speech("train")[:10]])
     f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     room = scene.room()
     talker, talker_axis = f32(scene.talker.position), f32(scene.talker.facing())
@@ -154,7 +155,7 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     noise_axes = f32([n.facing() for n in scene.noises]).reshape(-1, 3)
     talker_pattern, noise_pattern = (scene.talker.pattern, scene.noises[0].pattern) if directivity else (OMNI, OMNI)
     speech_psd = _band_power(dry_speech(speech, realism, sample_rate), freqs, sample_rate)
-    noise_psd = np.stack([_band_power(dry_noise(industrial_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate),
+    noise_psd = np.stack([_band_power(dry_noise(evaluation_noise(n.kind, 8 * int(sample_rate), n.seed, sample_rate),
                                                 realism, sample_rate), freqs, sample_rate) for n in scene.noises])
     arm = build_arm()
     home = forward_kinematics(arm, jnp.asarray(named_pose("home"), jnp.float32))
@@ -305,8 +306,8 @@ class RenderedObjective(eqx.Module):
 
 def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds: float = 1.5,
                        order: int = 6, tail: bool = True, seed: int = 0, realisations: int = 1) -> RenderedObjective:
-    """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `industrial_noise`,
-    the noise gain by the paper's rule on sub-array A (rendered the same way, first realisation).
+    """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `evaluation_noise` (as
+    `room.render`), the noise gain by the paper's rule on sub-array A (rendered the same way, first realisation).
 
     With `tail` the RIRs are as long as the room's RT60 (+ 50 ms) and the images beyond `order` fade into
     the renderer's diffuse stochastic tail, in `realisations` draws from PRNG keys ``seed, seed + 1, ...``
@@ -316,7 +317,7 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     """
     from armear_jax.arm.kinematics import build_arm
     from armear_jax.arm.poses import named_pose
-    from armear_jax.room.industrial import industrial_noise
+    from armear_jax.room.industrial import evaluation_noise
     from armear_jax.room.scenes import dry_noise, dry_speech
 
     n = int(seconds * SAMPLE_RATE)
@@ -324,7 +325,7 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     if speech.shape[0] < n:
         raise ValueError(f"`speech` must have at least {n} samples ({seconds} s); got {speech.shape[0]}.")
     speech = jnp.asarray(dry_speech(speech, pose.realism))
-    noises = jnp.asarray(np.stack([dry_noise(industrial_noise(s.kind, n, s.seed), pose.realism)
+    noises = jnp.asarray(np.stack([dry_noise(evaluation_noise(s.kind, n, s.seed), pose.realism)
                                    for s in world_scene.noises]), jnp.float32)
     length = int(np.ceil((0.05 + world_scene.rt60) * SAMPLE_RATE)) if tail else int(0.2 * SAMPLE_RATE)
     if realisations < 1:

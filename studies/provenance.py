@@ -17,11 +17,14 @@ ROOT = Path(__file__).resolve().parent.parent  # this checkout
 MARKERS = ("provenance.json", "realism.json")  # the first with a commit wins
 _LIBRARY = "armear_jax/"
 
+# The paper's studies never call the pose optimiser (git pathspec magic leaves it out of their library).
+_NO_POSES = ":(exclude)armear_jax/pose_optimisation.py"
+
 STUDY_CODE: dict[str, tuple[str, ...]] = {
-    "ssl": (_LIBRARY, "studies/ssl/run.py"),
-    "enhancement": (_LIBRARY, "studies/enhancement/run.py"),
-    "min_wer": (_LIBRARY, "studies/min_wer/run.py", "studies/enhancement/run.py"),
-    "overall": (_LIBRARY, "studies/overall/run.py", "studies/enhancement/run.py"),
+    "ssl": (_LIBRARY, _NO_POSES, "studies/ssl/run.py"),
+    "enhancement": (_LIBRARY, _NO_POSES, "studies/enhancement/run.py"),
+    "min_wer": (_LIBRARY, _NO_POSES, "studies/min_wer/run.py", "studies/enhancement/run.py"),
+    "overall": (_LIBRARY, _NO_POSES, "studies/overall/run.py", "studies/enhancement/run.py"),
     "pose_optimisation": (_LIBRARY, "studies/pose_optimisation/run.py"),
     # renders the pose study's recorded poses through its `Study`
     "reference_selection": (_LIBRARY, "studies/reference_selection/run.py", "studies/pose_optimisation/run.py"),
@@ -47,7 +50,7 @@ def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
 
 
 def _paths(paths) -> str:
-    paths = list(paths)
+    paths = [p for p in paths if not p.startswith(":(exclude)")]  # what changed is named, not what is left out
     return paths[0] if len(paths) == 1 else ", ".join(paths[:-1]) + " or " + paths[-1]
 
 

@@ -221,7 +221,7 @@ def test_study_code_names_existing_paths():
                                           "pose_optimisation"}
     for study, paths in provenance.STUDY_CODE.items():
         assert "armear_jax/" in paths and f"studies/{study}/run.py" in paths
-        assert all((provenance.ROOT / p).exists() for p in paths)
+        assert all((provenance.ROOT / p.removeprefix(":(exclude)")).exists() for p in paths)  # excluded ones too
     for study in ("min_wer", "overall"):
         assert "studies/enhancement/run.py" in provenance.STUDY_CODE[study]
 
