@@ -75,6 +75,30 @@ def test_resume_after_stopping_continues_the_same_run(tmp_path):
         T.train_and_evaluate(other, tmp_path / "b", quiet=True)
 
 
+def test_fitted_schedule_length_fits_the_time_left_and_respects_its_bounds():
+    config = get_config("tiny", num_steps=1000, warmup_steps=10)
+    assert T.fitted_num_steps(config, 50, 10.0, 20.0) == 50 + int(0.85 * 20.0 * 10.0)  # 220
+    assert T.fitted_num_steps(config, 50, 10.0, 1e6) == 1000  # never longer than asked
+    assert T.fitted_num_steps(config, 5, 10.0, 0.0) == 11  # never before the warm-up ends
+    assert T.fitted_num_steps(config, 50, 10.0, -3.0) == 51  # out of time: the next step ends it
+    with pytest.raises(ValueError, match="steps_per_s"):
+        T.fitted_num_steps(config, 50, 0.0, 20.0)
+
+
+def test_fit_to_time_completes_the_decay_inside_the_limit(tmp_path):
+    config = get_config("tiny", num_steps=100_000, log_every=10, eval_every=100_000, checkpoint_every=100_000,
+                        val_size=4, num_rooms=4)
+    T.train_and_evaluate(config, tmp_path / "run", quiet=True, time_limit_s=10.0, fit_to_time=True)
+    card = json.loads((tmp_path / "run" / "model_card.json").read_text())
+    fitted = card["train_config"]["num_steps"]
+    # the run ended by completing its (shortened) schedule, not by the time limit cutting it short
+    assert T.FIT_PROBE_STEPS < fitted < 100_000 and card["steps"] == fitted, card
+    rows = [json.loads(x) for x in (tmp_path / "run" / T.METRICS).read_text().splitlines()]
+    assert rows[-1]["lr"] == pytest.approx(0.01 * config.learning_rate, rel=0.05)  # the decay's end value
+    with pytest.raises(ValueError, match="time_limit_s"):
+        T.train_and_evaluate(config, tmp_path / "other", quiet=True, fit_to_time=True)
+
+
 def test_ctrl_c_saves_a_checkpoint(tmp_path):
     workdir = tmp_path / "run"
     command = [sys.executable, "-m", "training.main", "--config", "tiny", "--workdir", str(workdir), "--set",

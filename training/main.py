@@ -19,6 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--distributed", action="store_true", help="call jax.distributed.initialize() (multi-host)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="S",
                         help="stop cleanly after S seconds (checkpoint and weights written; run again to resume)")
+    parser.add_argument("--fit-to-time", action="store_true",
+                        help="with --time-limit: shorten num_steps to what the measured step rate allows, so the "
+                             "learning-rate decay completes in time")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from training.train import config_from_args, train_and_evaluate
 
     try:
-        train_and_evaluate(config_from_args(args.config, args.set), args.workdir, time_limit_s=args.time_limit)
+        train_and_evaluate(config_from_args(args.config, args.set), args.workdir, time_limit_s=args.time_limit,
+                           fit_to_time=args.fit_to_time)
     except KeyboardInterrupt:
         return 130
     except ValueError as error:

@@ -41,6 +41,7 @@ from training import data as TD
 from training.configs import RESUMABLE_CHANGES, TrainConfig
 
 CHECKPOINT = "checkpoint.msgpack"
+FIT_PROBE_STEPS = 20  # steps timed (after the compiling one) to fit the schedule to a time limit
 METRICS = "metrics.jsonl"
 
 
@@ -249,13 +250,29 @@ class _DeferredInterrupt:
         return False
 
 
+def fitted_num_steps(config: TrainConfig, step: int, steps_per_s: float, seconds_left: float,
+                     margin: float = 0.85) -> int:
+    """The schedule length that ends the learning-rate decay inside the time left: `step` plus the steps
+    that `steps_per_s` allows in ``margin * seconds_left``, never past ``config.num_steps`` and never
+    before the warm-up ends."""
+    if not (steps_per_s > 0 and math.isfinite(steps_per_s)):
+        raise ValueError(f"`steps_per_s` must be positive and finite; got {steps_per_s}.")
+    affordable = step + int(margin * max(seconds_left, 0.0) * steps_per_s)
+    return max(min(config.num_steps, affordable), config.warmup_steps + 1, step + 1)
+
+
 def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_limit_s: float | None = None,
-                       stop_after: int | None = None) -> TrainState:
+                       stop_after: int | None = None, fit_to_time: bool = False) -> TrainState:
     """Train `config` in `workdir`, resuming from its checkpoint; writes ``mask_net.msgpack`` at the end.
 
     `time_limit_s` or `stop_after` (steps in this invocation) end the run early but cleanly: the
     checkpoint is saved and the weights written, and a later call with the same config resumes.
+    `fit_to_time` (with `time_limit_s`) measures the step rate over the first `FIT_PROBE_STEPS` steps
+    after compilation and shortens ``num_steps`` (`fitted_num_steps`) so the cosine decay completes
+    within the limit, rather than being cut off at a high learning rate.
     """
+    if fit_to_time and time_limit_s is None:
+        raise ValueError("`fit_to_time` needs `time_limit_s`.")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     _, replicated, sharded = data_parallel(config)
@@ -289,6 +306,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
     data_key = jax.random.PRNGKey(config.data_seed)
     tic, done_since = time.perf_counter(), 0
     step = start
+    probe_from = None  # (step, time) once the first, compiling step is done
     with _DeferredInterrupt() as interrupt:  # Ctrl-C ends the current step, then saves (a second one forces)
         while step < config.num_steps:
             if interrupt.requested or (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
@@ -300,6 +318,21 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
             state, metrics = step_fn(state, batch)
             step += 1
             done_since += 1
+            if fit_to_time and probe_from is None:
+                jax.block_until_ready(metrics["loss"])
+                probe_from = (step, time.perf_counter())
+            elif fit_to_time and step - probe_from[0] == FIT_PROBE_STEPS:
+                jax.block_until_ready(metrics["loss"])
+                now = time.perf_counter()
+                rate_now = FIT_PROBE_STEPS / (now - probe_from[1])
+                fitted = fitted_num_steps(config, step, rate_now, time_limit_s - (now - tic))
+                fit_to_time = False
+                if fitted != config.num_steps:
+                    config = dataclasses.replace(config, num_steps=fitted)
+                    step_fn = jax.jit(lambda s, b: train_step(s, b, config), in_shardings=(replicated, sharded),
+                                      out_shardings=(replicated, replicated), donate_argnums=0)
+                if not quiet:
+                    print(f"\n{rate_now:.2f} steps/s: the schedule ends at step {config.num_steps}", file=sys.stderr)
             if step % config.log_every == 0 or step == config.num_steps:
                 loss = float(metrics["loss"])
                 rate = done_since / (time.perf_counter() - tic)
