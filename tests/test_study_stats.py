@@ -50,6 +50,34 @@ def test_bootstrap_mean_weights_nans_level_and_seed():
         bootstrap_mean([1.0, 2.0], weights=[1.0])
 
 
+def test_stratified_bootstrap_keeps_each_strata_share_and_matches_the_stratified_variance():
+    """Kills: `strata` ignored (the between-strata spread counted: a wide interval where within-stratum values
+    are constant), a stratum resampled at the wrong size (n instead of its n_h), labels misaligned with values
+    after the NaN drop, a label array of the wrong length accepted."""
+    constant = np.repeat([0.0, 10.0, 20.0], 30)
+    labels = np.repeat(["a", "b", "c"], 30)
+    assert bootstrap_mean(constant, strata=labels) == pytest.approx((10.0, 10.0, 10.0))
+    assert bootstrap_mean(constant)[2] - bootstrap_mean(constant)[1] > 2.0  # unstratified: the strata's spread
+    rng = np.random.default_rng(4)
+    sizes, sds = (200, 100, 300), (1.0, 3.0, 0.5)
+    x = np.concatenate([rng.normal(10 * h, sd, n) for h, (n, sd) in enumerate(zip(sizes, sds))])
+    strata = np.repeat([0, 1, 2], sizes)
+    n = x.size
+    variance = sum((n_h / n) ** 2 * np.var(x[strata == h], ddof=1) / n_h for h, n_h in enumerate(sizes))
+    mean, lo, hi = bootstrap_mean(x, strata=strata, num=4000)
+    assert mean == pytest.approx(x.mean())
+    assert (hi - lo) / 2 == pytest.approx(Z95 * np.sqrt(variance), rel=0.15)
+    with_nan = np.concatenate([[np.nan], x])
+    assert bootstrap_mean(with_nan, strata=np.concatenate([[2], strata]), seed=1) == \
+        bootstrap_mean(x, strata=strata, seed=1)
+    errors, words = _segments(60)
+    groups = np.arange(60) % 3
+    ratio = bootstrap_ratio(errors, words, strata=groups)
+    assert ratio[0] == pytest.approx(errors.sum() / words.sum()) and ratio[1] < ratio[0] < ratio[2]
+    with pytest.raises(ValueError, match="one label per value"):
+        bootstrap_ratio(errors, words, strata=groups[:-1])
+
+
 # --- bootstrap_ratio -----------------------------------------------------------------------------------------
 
 
