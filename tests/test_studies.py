@@ -142,8 +142,33 @@ def test_enhancement_overall_and_min_wer_grids_are_the_papers():
     assert len(cases) == 6 * 4 * 6 * 4 and len(set(cases)) == len(cases)
     assert {(c[1], c[2]) for c in overall.cases("quick")} == set(overall.PAIRS)
     assert len(overall.cases("quick")) == 24 and {c[5] for c in overall.cases("quick")} == {-5.0, 0.0, 5.0, 10.0}
-    with pytest.raises(ValueError, match="'quick' or 'paper'"):
+    wer = enhancement.groups("wer")
+    assert len(wer) == 24 and len({g.segments for g in wer}) == 24  # one segment each, none shared
+    assert not {s for g in wer for s in g.segments} & {s for g in paper for s in g.segments}
+    for k in (6, 12, 18, 24):  # every prefix of 6k groups holds each noise type k / 6 times
+        assert sorted(g.noise for g in wer[:k]) == sorted(enhancement.NOISES * (k // 6))
+    assert {(g.speech_doa, g.noise) for g in wer} == {(s, n) for s in enhancement.SPEECH_DOAS
+                                                      for n in enhancement.NOISES}
+    assert {g.noise_doa for g in wer} == set(enhancement.NOISE_DOAS)
+    with pytest.raises(ValueError, match="one of .*'wer'"):
         enhancement.groups("full")
+
+
+def test_enhancement_intervals_are_stratified_by_noise_type_when_each_type_repeats():
+    """Kills: strata ignored in a stratified cell (the types' spread counted), strata used where each type occurs
+    once (a zero-width interval for the quick grid)."""
+    from studies.enhancement.summary import interval, noise_strata
+
+    def row(noise, wer, segment):
+        return dict(noise=noise, wer=wer, words=10.0, seconds=1.0, si_sdr_db=wer * 10, segment=segment)
+
+    twice = [row("drill", 0.1, 0), row("drill", 0.1, 1), row("engine", 0.5, 2), row("engine", 0.5, 3)]
+    assert noise_strata(twice) == ["drill", "drill", "engine", "engine"]
+    assert interval(twice, "wer") == pytest.approx((30.0, 30.0, 30.0))  # within-type constant: no sampling error
+    once = [row("drill", 0.1, 0), row("engine", 0.5, 1)]
+    assert noise_strata(once) is None
+    mean, lo, hi = interval(once, "wer")
+    assert (mean, lo, hi) == pytest.approx((30.0, 10.0, 50.0))
 
 
 class _Renderer:

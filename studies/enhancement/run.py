@@ -50,19 +50,35 @@ QUICK = ((45.0, 230.0, "drill"), (135.0, 230.0, "engine"), (135.0, 330.0, "elect
          (225.0, 310.0, "compressed_air"), (225.0, 50.0, "mine_noise"), (315.0, 50.0, "vacuum_pump"))
 
 
+def _wer_groups() -> list[Group]:
+    """The WER grid: each speech DoA x each noise type once (24 groups, 4 per noise type: the stratum of its
+    intervals), each with its own segment (16..39, apart from the paper grid's 0..15) and a noise DoA that walks
+    the paper's 18 (steps of 7, so the 24 cover them all); ordered speech DoA first, so every prefix of 6k
+    groups holds each noise type k times."""
+    out = []
+    for i, speech_doa in enumerate(SPEECH_DOAS):
+        for j, noise in enumerate(NOISES):
+            k = i * len(NOISES) + j
+            out.append(Group(speech_doa, NOISE_DOAS[(7 * k) % len(NOISE_DOAS)], noise, (16 + k,), SNRS))
+    return out
+
+
 def groups(grid: str) -> list[Group]:
     """"paper": 4 speech DoAs x 18 noise DoAs x 6 types, 4 segments and 4 SNRs each (6,912 mixtures; speech
     DoA i speaks segments 4i..4i+3); "quick": the six `QUICK` groups, each its own segment (so a table cell
-    holds six segments, about 450 words), 4 SNRs (24 mixtures)."""
+    holds six segments, about 450 words), 4 SNRs (24 mixtures); "wer": the stratified WER grid of
+    `_wer_groups` (96 mixtures; about 1,800 words per cell)."""
     if grid == "paper":
         return [Group(s, d, k, tuple(range(4 * i, 4 * i + 4)), SNRS) for i, s in enumerate(SPEECH_DOAS)
                 for d in NOISE_DOAS for k in NOISES]
     if grid == "quick":
         return [Group(s, d, k, (i,), SNRS) for i, (s, d, k) in enumerate(QUICK)]
-    raise ValueError(f"`grid` must be 'quick' or 'paper'; got {grid!r}.")
+    if grid == "wer":
+        return _wer_groups()
+    raise ValueError(f"`grid` must be one of {GRIDS}; got {grid!r}.")
 
 
-GRIDS = ("quick", "paper")
+GRIDS = ("quick", "paper", "wer")
 
 
 def segment_speech(segment: int) -> tuple[np.ndarray, str]:

@@ -73,10 +73,20 @@ def interval(rows, metric: str) -> tuple[float, float, float]:
     if not rows:
         return NAN3
     values = np.array([float(r[column]) for r in rows])
+    strata = noise_strata(rows)
     if metric == "wer":
         words = np.array([float(r["words"]) for r in rows])
-        return scale(bootstrap_ratio(values * words, words), 100)
-    return bootstrap_mean(values, weights=[float(r["seconds"]) for r in rows])
+        return scale(bootstrap_ratio(values * words, words, strata=strata), 100)
+    return bootstrap_mean(values, weights=[float(r["seconds"]) for r in rows], strata=strata)
+
+
+def noise_strata(rows) -> list[str] | None:
+    """The rows' noise types as bootstrap strata when the cell holds each of them at least twice (the stratified
+    "wer" grid: resampled within each type, as the design fixed their shares); else None (one row per type, as
+    in the quick grid, leaves nothing to resample within a type)."""
+    labels = [r["noise"] for r in rows]
+    counts = {label: labels.count(label) for label in set(labels)}
+    return labels if len(counts) > 1 and min(counts.values()) >= 2 else None
 
 
 def intervals(rows, metric: str, masks: str) -> dict[str, list[tuple[float, float, float]]]:
@@ -133,7 +143,12 @@ def wer_counts(rows) -> str:
                     words.append(sum(float(r["words"]) for r in at if r["wer"] != ""))
     counted = f"{min(words):.0f} to {max(words):.0f} words per cell (min and max over the cells)" if words else \
         "no cell has a WER"
-    return f"WER intervals: cluster bootstrap over segments; {counted}; {skipped} rows without a WER skipped."
+    kinds = {noise_strata(_rows_of(rows, d, masks, snr)) is not None for masks in ("oracle", "dnn") for d in NAMES
+             for snr in SNRS if _rows_of(rows, d, masks, snr)}
+    how = {frozenset({True}): "stratified by noise type (each type's segments resampled within it)",
+           frozenset({False}): "over segments"}.get(frozenset(kinds), "stratified by noise type where a cell holds "
+                                                                      "each type twice, else over segments")
+    return f"WER intervals: cluster bootstrap {how}; {counted}; {skipped} rows without a WER skipped."
 
 
 def _pairs(a, b) -> str:
