@@ -3,7 +3,7 @@
 # Wheels for what that machine lacks travel in .whl/ (see benchmarks/gpu_run.sh; here also mujoco, mujoco-mjx and
 # their pure-Python deps for the arm's kinematics). Outputs go to $OUT. Resumable: rerun with the returned
 # results.csv copied back into place and it continues. STUDY=ssl (default), enhancement or pose, or several in turn
-# (STUDY="ssl enhancement"); FRESH=1 starts from an empty CSV instead of the checkout's; SKIP_MASKER_CHECK=1 skips
+# (STUDY="ssl enhancement"); each study's folder comes back as $OUT/<folder>.tar; FRESH=1 starts from an empty CSV instead of the checkout's; SKIP_MASKER_CHECK=1 skips
 # the masker comparison on a resumed call. REALISM=ideal (default: the folders below hold ideal results) or lab.
 set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
@@ -55,3 +55,8 @@ for study in ${STUDY:-ssl}; do
   fi
   echo "$study paper grid: $(( $(date +%s) - start )) s wall"
 done
+# one tarball per study folder: a study writes more files than the 8 a call may bring back
+for folder in ssl_paper enhancement_paper pose_wide; do
+  [ -d "$OUT/$folder" ] && tar -C "$OUT" -cf "$OUT/$folder.tar" "$folder" && rm -rf "${OUT:?}/$folder"
+done
+ls -la "$OUT"

@@ -99,6 +99,22 @@ def test_fit_to_time_completes_the_decay_inside_the_limit(tmp_path):
         T.train_and_evaluate(config, tmp_path / "other", quiet=True, fit_to_time=True)
 
 
+def test_init_from_starts_at_the_given_weights_and_refuses_another_model(tmp_path):
+    config = _tiny()
+    trained = T.train_and_evaluate(config, tmp_path / "a", quiet=True, stop_after=3)
+    weights = str(tmp_path / "a" / "mask_net.msgpack")
+    start = T.create_train_state(_tiny(init_from=weights))
+    fresh = T.create_train_state(config)
+    for a, b, c in zip(jax.tree_util.tree_leaves(trained.params), jax.tree_util.tree_leaves(start.params),
+                       jax.tree_util.tree_leaves(fresh.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert any(not np.array_equal(np.asarray(a), np.asarray(c)) for a, c in
+               zip(jax.tree_util.tree_leaves(start.params), jax.tree_util.tree_leaves(fresh.params)))
+    assert int(start.step) == 0
+    with pytest.raises(ValueError, match="init_from.*holds a"):
+        T.create_train_state(_tiny(init_from=weights, model=MaskNetConfig(hidden=24)))
+
+
 def test_ctrl_c_saves_a_checkpoint(tmp_path):
     workdir = tmp_path / "run"
     command = [sys.executable, "-m", "training.main", "--config", "tiny", "--workdir", str(workdir), "--set",

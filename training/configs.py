@@ -40,6 +40,7 @@ class TrainConfig:
     speech_dir: str | None = None  # LibriSpeech / DNS clean / plain folder (default: the embedded set)
     noise_dir: str | None = None  # DNS noise folder or plain wavs (default: the six industrial types)
     rir_dir: str | None = None  # SLR28 RIRS_NOISES (default: simulated rooms)
+    init_from: str | None = None  # mask_net.msgpack to start from (fine-tuning; its model must be `model`)
 
     def __post_init__(self):
         if self.loss not in ("mse", "msa"):

@@ -33,7 +33,8 @@ from flax import serialization, struct
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from armear_jax.mask_net import MaskNet, init_mask_net, log_magnitude, normalise_level, save_mask_net
+from armear_jax.mask_net import (MaskNet, init_mask_net, load_mask_net, log_magnitude, normalise_level,
+                                 save_mask_net)
 from armear_jax.masks import ideal_ratio_mask
 from armear_jax.metrics import si_sdr
 from armear_jax.stft import SAMPLE_RATE, istft, stft
@@ -67,7 +68,13 @@ def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
 
 
 def create_train_state(config: TrainConfig) -> TrainState:
+    """Step 0: fresh weights (`init_seed`), or those of `init_from` (then its model must be `config.model`)."""
     variables = init_mask_net(config.model, jax.random.PRNGKey(config.init_seed))
+    if config.init_from is not None:
+        loaded_config, variables = load_mask_net(config.init_from, backend=config.model.backend)
+        if loaded_config != config.model:
+            raise ValueError(f"`init_from` {config.init_from} holds a {loaded_config}, not this run's "
+                             f"{config.model}.")
     opt_state = make_optimizer(config).init(variables["params"])
     return TrainState(jnp.zeros((), jnp.int32), variables["params"], variables["batch_stats"], opt_state)
 
