@@ -180,3 +180,16 @@ def test_clean_wer_chunks_keep_every_word_under_the_length_limit():
     clips = chunks(utterances, seconds=8.0)
     assert " ".join(t for _, t in clips) == " ".join(u.text for u in utterances)
     assert all(len(a) <= 8 * FS for a, _ in clips[:-1]) and len(clips) > 1
+
+
+def test_the_cards_evaluation_mixtures_do_not_change_between_processes():
+    """Kills: the evaluation keys drawn from Python's `hash` of the condition's name, which changes per process
+    (PYTHONHASHSEED), so the card's figures could not be reproduced."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from training.evaluate import condition_key; print(condition_key('unseen room').tolist())"
+    outputs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                              env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
+    assert len(outputs) == 1, outputs

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import zlib
 from pathlib import Path
 
 import jax
@@ -69,14 +70,22 @@ def _bootstrap(values, num: int = 2000) -> tuple[float, float, float]:
     return float(values.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
+def condition_key(condition: str) -> jax.Array:
+    """The PRNG key of `condition`'s mixtures: a stable digest of its name (Python's `hash` of a string changes
+    with every process, and with it the mixtures)."""
+    return jax.random.PRNGKey(zlib.crc32(condition.encode()) % 2**31)
+
+
 def evaluate(weights: list[str | None], count: int = COUNT) -> dict:
-    """``{condition: {"mixture"|"oracle"|<masker>: {"si_sdr_db": (mean, lo, hi), "mask_mse": ...}}}``."""
+    """``{condition: {"mixture"|"oracle"|<masker>: {"si_sdr_db": (mean, lo, hi), "mask_mse": ...}}}``; each
+    masker after the first also gets ``"si_sdr_gain_vs_first_db"``, the mean per-mixture difference to the first
+    masker on the same mixtures (a paired interval, far narrower than the two intervals' overlap suggests)."""
     maskers = {str(w or "shipped"): load_mask_net(w) for w in weights}
     augment = TD.Augment(snr_db=(-5.0, 10.0))
     out = {}
     for condition in CONDITIONS:
         banks = _banks(condition)
-        keys = jax.random.split(jax.random.PRNGKey(hash(condition) % 2**31), count)
+        keys = jax.random.split(condition_key(condition), count)
         x, b = jax.jit(jax.vmap(lambda k: TD.mixture(banks, k, SEGMENT, augment, 1.0)))(keys)  # [M, N]
         spec_x, spec_b = stft(x), stft(b)  # the M mixtures as channels: [M, F, T]
         spec_y = spec_x + spec_b
@@ -84,11 +93,17 @@ def evaluate(weights: list[str | None], count: int = COUNT) -> dict:
         score = jax.jit(lambda m: jax.vmap(si_sdr)(istft(m.astype(spec_y.dtype) * spec_y, SEGMENT), x))
         rows = {"mixture": {"si_sdr_db": _bootstrap(jax.vmap(si_sdr)(x + b, x))},
                 "oracle": {"si_sdr_db": _bootstrap(score(irm)), "mask_mse": (0.0,) * 3}}
+        first = None
         for name, (config, variables) in maskers.items():
             one = jax.jit(lambda y, c=config, v=variables: predict_masks(c, v, y[None])[0])  # each mixture alone
             masks = jnp.stack([one(y) for y in spec_y])  # [M, F, T]
-            rows[name] = {"si_sdr_db": _bootstrap(score(masks)),
+            scores = np.asarray(score(masks))
+            rows[name] = {"si_sdr_db": _bootstrap(scores),
                           "mask_mse": _bootstrap(jnp.mean((masks - irm) ** 2, axis=(1, 2)))}
+            if first is None:
+                first = scores
+            else:
+                rows[name]["si_sdr_gain_vs_first_db"] = _bootstrap(scores - first)
         out[condition] = rows
         print(f"{condition}: " + ", ".join(f"{k} {v['si_sdr_db'][0]:.2f} dB" for k, v in rows.items()),
               file=sys.stderr, flush=True)
@@ -107,6 +122,12 @@ def markdown(results: dict) -> str:
             parts += [cell(rows[n]["si_sdr_db"]), cell(rows[n]["mask_mse"], 4)]
         parts.append(cell(rows["oracle"]["si_sdr_db"]))
         lines.append(f"| {condition} | " + " | ".join(parts) + " |")
+    gains = [n for n in names if "si_sdr_gain_vs_first_db" in next(iter(results.values()))[n]]
+    if gains:
+        lines += ["", f"SI-SDR gain over {names[0]} on the same mixtures (dB, paired):", "",
+                  "| condition | " + " | ".join(gains) + " |", "|---|" + "---|" * len(gains)]
+        lines += [f"| {c} | " + " | ".join(cell(rows[n]["si_sdr_gain_vs_first_db"]) for n in gains) + " |"
+                  for c, rows in results.items()]
     return "\n".join(lines)
 
 
