@@ -80,7 +80,10 @@ def evaluate(weights: list[str | None], count: int = COUNT) -> dict:
     """``{condition: {"mixture"|"oracle"|<masker>: {"si_sdr_db": (mean, lo, hi), "mask_mse": ...}}}``; each
     masker after the first also gets ``"si_sdr_gain_vs_first_db"``, the mean per-mixture difference to the first
     masker on the same mixtures (a paired interval, far narrower than the two intervals' overlap suggests)."""
-    maskers = {str(w or "shipped"): load_mask_net(w) for w in weights}
+    maskers = {}
+    for w in weights:  # "label=path" names a masker in the tables; a bare path names itself
+        label, _, path = (w or "shipped").rpartition("=") if "=" in (w or "") else (w or "shipped", "", w)
+        maskers[label] = load_mask_net(path or None)
     augment = TD.Augment(snr_db=(-5.0, 10.0))
     out = {}
     for condition in CONDITIONS:
@@ -133,7 +136,8 @@ def markdown(results: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--weights", nargs="*", default=[None], help="mask_net .msgpack files (default: shipped)")
+    parser.add_argument("--weights", nargs="*", default=[None],
+                        help="mask_net .msgpack files, each optionally LABEL=PATH (default: the shipped one)")
     parser.add_argument("--count", type=int, default=COUNT, help=f"mixtures per condition (default {COUNT})")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table here (atomically)")
