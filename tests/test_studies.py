@@ -114,6 +114,28 @@ def test_ssl_grid_is_the_papers_and_the_table_counts_within_15_degrees(tmp_path)
     # each rate with its 95 % Wilson interval: 2 of 4 -> [15.0, 85.0], 0 of 4 -> [0.0, 49.0]
     assert "| 0 | 50.0 [15.0, 85.0] % | 93.78 % | 50.0 [15.0, 85.0] % | 90.43 % | 0.0 [0.0, 49.0] % |" in text
     assert text.startswith("**Stale:** commit unknown")  # no marker in tmp_path
+    assert "- not checked: results are stale" in text  # stale results: no verdicts
+
+
+def test_ssl_claims_follow_the_rates():
+    """Kills: oracle and DNN swapped, the SNR order reversed in the "rises" check, the paper's figure tested
+    against the wrong mask kind, the whitened and plain columns swapped."""
+    from studies.ssl.summary import claims
+
+    def rows(snr, masks, within, plain_within=0):
+        return [dict(snr_db=snr, masks=masks, whitened_error_deg=3.0 if k < within else 90.0,
+                     plain_error_deg=3.0 if k < plain_within else 90.0) for k in range(20)]
+
+    data = (rows(-5.0, "oracle", 18, 4) + rows(-5.0, "dnn", 8) + rows(10.0, "oracle", 20, 8)
+            + rows(10.0, "dnn", 19))
+    text = "\n".join(claims(data))
+    assert "oracle ahead (or tied) at 2 of 2 SNRs, intervals apart at 1" in text  # 90 vs 40 apart; 100 vs 95 not
+    assert "the gap is +50.0, +5.0 points at -5/10 dB (the paper's +9.6, +0.2)" in text
+    assert "rises (or holds) at 1 of 1 steps with oracle masks and 1 with DNN masks" in text
+    assert "the gap shrinks at 1 of 1 steps, +50.0 to +5.0 points" in text
+    assert "oracle at -5, 10 dB, DNN at 10 dB of 2 SNRs" in text  # 89.45 in [69.9, 97.2]; 79.89 not in DNN's -5
+    assert "against plain SRP-PHAT, oracle masks: ahead (or tied) at 2 of 2 SNRs, intervals apart at 2" in text
+    assert claims(data, stale="commit unknown") == ["- not checked: results are stale (commit unknown)."]
 
 
 def _write(path, fields, rows):
@@ -273,6 +295,23 @@ def test_overall_summary_counts_runs_and_improvements(tmp_path):
             "(+6.0 [+6.0, +6.0]) | 3.0 [3.0, 3.0] | 40.0 [40.0, 40.0] | 10.0 [10.0, 10.0] | 0 [0, 39] % |") in text
     assert "60 to 60 words per line" in text
     assert (tmp_path / "improvement.png").stat().st_size > 10_000
+    assert "- not checked: results are stale" in text
+
+
+def test_overall_claims_follow_the_runs():
+    """Kills: the WER improvement's sign flipped, runs made worse counted as better, a failed run counted ok."""
+    from studies.overall.summary import claims
+
+    def run(snr, wer_in, wer_out, status="ok", si_in=0.0, si_out=3.0):
+        return dict(snr_db=snr, input_wer=wer_in, output_wer=wer_out, words=10.0, status=status, doa_error_deg=3.0,
+                    input_si_sdr_db=si_in, output_si_sdr_db=si_out, seconds=1.0)
+
+    rows = [run(-5.0, 0.6, 0.2), run(-5.0, 0.5, 0.3), run(10.0, 0.1, 0.2, status="no_face"), run(10.0, 0.1, 0.1)]
+    text = "\n".join(claims(rows))
+    assert "-5 dB: +30.0 [+20.0, +40.0] (55.0 [50.0, 60.0] -> 25.0 [20.0, 30.0])" in text
+    assert "10 dB: -5.0 [-10.0, +0.0]" in text and "above zero at 1 of 2 SNRs" in text
+    assert "above the input's in 25 [5, 70] % of 4 runs" in text
+    assert "75 [30, 95] % of the 4 runs ended ok (statuses: no_face 1, ok 3)" in text
 
 
 def test_a_no_asr_run_gets_its_wer_from_transcripts_at_its_recorded_poses(tmp_path):

@@ -111,18 +111,62 @@ def plot(rows, out: Path) -> Path:
     return save_figure(fig, out / "improvement.png")
 
 
+def claims(rows, stale: str | None = None) -> list[str]:
+    """The paper's overall-system claims (its Sec. V-C), each checked on `rows` with the intervals; none when
+    `stale`."""
+    if stale:
+        return [f"- not checked: results are stale ({stale})."]
+    out = []
+    gains = []
+    for snr in SNRS:
+        at = [r for r in rows if float(r["snr_db"]) == snr]
+        if not at:
+            continue
+        words = _f(at, "words")
+        wer_in, wer_out = _wer(_f(at, "input_wer"), words), _wer(_f(at, "output_wer"), words)
+        both = np.isfinite(_f(at, "input_wer")) & np.isfinite(_f(at, "output_wer"))
+        paired = scale(bootstrap_ratio(((_f(at, "input_wer") - _f(at, "output_wer")) * words)[both], words[both]), 100)
+        gains.append((snr, wer_in, wer_out, paired))
+    out.append("- \"Speech enhancement has a substantial impact on the WER at low input SI-SDR\": WER improvement "
+               "(input - output, points, paired per run) " + "; ".join(
+                   f"{snr:g} dB: {format_interval(*paired, signed=True)} ({format_interval(*a)} -> {format_interval(*b)})"
+                   for snr, a, b, paired in gains) + f"; the interval is above zero at "
+               f"{sum(p[1] > 0 for *_, p in gains)} of {len(gains)} SNRs.")
+    wer_in, wer_out = _f(rows, "input_wer"), _f(rows, "output_wer")
+    both = np.isfinite(wer_in) & np.isfinite(wer_out)
+    out.append(f"- \"In some cases, the MVDR processing negatively affects the transcription\": the output WER is "
+               f"above the input's in {_rate((wer_out > wer_in)[both])} of {int(both.sum())} runs.")
+    statuses = {}
+    for r in rows:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    out.append(f"- \"Across all tested scenarios, the face detection and IK modules operate flawlessly\": "
+               f"{_rate([r['status'] == 'ok' for r in rows])} of the {len(rows)} runs ended ok (statuses: "
+               + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + "); runs whose DoA was within 15°: "
+               f"{_rate([r['status'] == 'ok' for r in rows if r['doa_error_deg'] != '' and float(r['doa_error_deg']) <= 15.0])}"
+               " ok.")
+    si_in, si_out, seconds = _f(rows, "input_si_sdr_db"), _f(rows, "output_si_sdr_db"), _f(rows, "seconds")
+    low = si_in < np.nanmedian(si_in)
+    out.append("- The SI-SDR improvement (the paper's Fig. 8), below and above the median input SI-SDR "
+               f"({np.nanmedian(si_in):.1f} dB): {format_interval(*bootstrap_mean((si_out - si_in)[low], weights=seconds[low]), signed=True)} "
+               f"and {format_interval(*bootstrap_mean((si_out - si_in)[~low], weights=seconds[~low]), signed=True)} dB.")
+    return out
+
+
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
     """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
-    the code the results depend on changed after the commit that made them (`studies.provenance`); this
-    summary has no claim checks, so `allow_stale` changes nothing here."""
+    the code the results depend on changed after the commit that made them (`studies.provenance`), and the
+    claim checks are then not made, unless `allow_stale`."""
     rows = load(path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stale = provenance.stale_header(provenance.staleness(Path(path).parent, "overall"))
+    reason = provenance.staleness(Path(path).parent, "overall")
+    stale = provenance.stale_header(reason)
     text = "\n\n".join([part for part in [
         stale, f"# Overall system: {len(rows)} pipeline runs",
         "Each cell: ours [95 % interval over the line's runs]. By SNR:", table(rows, "snr_db"), counts(rows, "snr_db"),
-        "By configuration:", table(rows, "case"), counts(rows, "case"), f"![improvement]({plot(rows, out).name})"]
+        "By configuration:", table(rows, "case"), counts(rows, "case"),
+        "Claim checks:\n" + "\n".join(claims(rows, None if allow_stale else reason)),
+        f"![improvement]({plot(rows, out).name})"]
         if part])
     (out / "summary.md").write_text(text + "\n")
     return text

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from studies import provenance
-from studies.stats import format_interval, scale, wilson
+from studies.stats import format_interval, overlap, scale, wilson
 
 PAPER = {"oracle": {-5.0: 89.45, 0.0: 93.78, 5.0: 96.81, 10.0: 98.41},
          "dnn": {-5.0: 79.89, 0.0: 90.43, 5.0: 95.42, 10.0: 98.20}}
@@ -85,14 +85,54 @@ def by_noise(rows) -> str:
     return "\n".join(lines)
 
 
+def _by_snr(rows, masks: str, column: str = "whitened_error_deg") -> list[tuple]:
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    return [er15([r for r in rows if float(r["snr_db"]) == s and r["masks"] == masks], column) for s in snrs]
+
+
+def _versus(a: list[tuple], b: list[tuple]) -> str:
+    """How often `a` is ahead of `b` over the SNRs, and at how many their intervals are apart."""
+    ahead = sum(x[0] >= y[0] for x, y in zip(a, b))
+    apart = sum(not overlap(x[:3], y[:3]) for x, y in zip(a, b))
+    return f"ahead (or tied) at {ahead} of {len(a)} SNRs, intervals apart at {apart}"
+
+
+def claims(rows, stale: str | None = None) -> list[str]:
+    """The paper's SSL claims (its Sec. V-A), each checked on `rows` with the intervals; none when `stale`."""
+    if stale:
+        return [f"- not checked: results are stale ({stale})."]
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    oracle, dnn, plain = _by_snr(rows, "oracle"), _by_snr(rows, "dnn"), _by_snr(rows, "oracle", "plain_error_deg")
+    rising = lambda c: sum(b[0] >= a[0] for a, b in zip(c, c[1:]))  # noqa: E731
+    gaps = [o[0] - d[0] for o, d in zip(oracle, dnn)]
+    out = [f"- \"The oracle mask outperforms the DNN-based mask\": oracle {_versus(oracle, dnn)}; the gap is "
+           + ", ".join(f"{g:+.1f}" for g in gaps) + f" points at {'/'.join(f'{s:g}' for s in snrs)} dB (the paper's "
+           + ", ".join(f"{PAPER['oracle'][s] - PAPER['dnn'][s]:+.1f}" for s in snrs if s in PAPER["oracle"]) + ")."]
+    out.append(f"- \"As the SNR increases, the success rate improves\": it rises (or holds) at {rising(oracle)} of "
+               f"{len(snrs) - 1} steps with oracle masks and {rising(dnn)} with DNN masks; lowest against highest SNR: "
+               f"oracle {_ci(oracle[0])} vs {_ci(oracle[-1])}, DNN {_ci(dnn[0])} vs {_ci(dnn[-1])}.")
+    out.append(f"- \"The DNN IRM progressively approaches the oracle IRM\": the gap shrinks at "
+               f"{sum(b <= a for a, b in zip(gaps, gaps[1:]))} of {len(snrs) - 1} steps, {gaps[0]:+.1f} to "
+               f"{gaps[-1]:+.1f} points from the lowest to the highest SNR.")
+    inside = {m: [s for s, c in zip(snrs, cells) if s in PAPER[m] and c[1] <= PAPER[m][s] <= c[2]]
+              for m, cells in (("oracle", oracle), ("dnn", dnn))}
+    out.append("- The paper's figures inside our intervals: oracle at " + (", ".join(f"{s:g}" for s in inside["oracle"])
+               or "no") + " dB, DNN at " + (", ".join(f"{s:g}" for s in inside["dnn"]) or "no") + " dB of "
+               f"{len(snrs)} SNRs.")
+    out.append(f"- The whitening (the paper's SRP-PHAT on noise-whitened SCMs) against plain SRP-PHAT, oracle masks: "
+               f"{_versus(oracle, plain)}.")
+    return out
+
+
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
     """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
-    the code the results depend on changed after the commit that made them (`studies.provenance`); this
-    summary has no claim checks, so `allow_stale` changes nothing here."""
+    the code the results depend on changed after the commit that made them (`studies.provenance`), and the
+    claim checks are then not made, unless `allow_stale`."""
     rows = load(path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stale = provenance.stale_header(provenance.staleness(Path(path).parent, "ssl"))
+    reason = provenance.staleness(Path(path).parent, "ssl")
+    stale = provenance.stale_header(reason)
     head = stale + "\n\n" if stale else ""
     text = f"""{head}## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
 
@@ -107,6 +147,9 @@ Each cell: ours [95 % Wilson interval over the cell's mixtures]; the paper's bes
 ## By speech direction (all SNRs and noises)
 
 {by_direction(rows)}
+
+Claim checks:
+{chr(10).join(claims(rows, None if allow_stale else reason))}
 """
     (out / "summary.md").write_text(text)
     _plot(rows, out)
