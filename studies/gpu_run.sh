@@ -5,6 +5,9 @@
 # results.csv copied back into place and it continues. STUDY=ssl (default), enhancement or pose, or several in turn
 # (STUDY="ssl enhancement"); each study's folder comes back as $OUT/<folder>.tar; FRESH=1 starts from an empty CSV instead of the checkout's; SKIP_MASKER_CHECK=1 skips
 # the masker comparison on a resumed call. REALISM=ideal (default: the folders below hold ideal results) or lab.
+# The tree and .whl must stay under the 64 MiB a call carries: mujoco_mjx's wheel holds 7 MB of test data that
+# nothing here needs; strip it once with
+#   python3 -c "import zipfile,os,sys; s=sys.argv[1]; t=s+'.t'; i=zipfile.ZipFile(s); o=zipfile.ZipFile(t,'w',8); [o.writestr(e, b'\n'.join(l for l in i.read(e).split(b'\n') if b'/test_data/' not in l) if e.filename.endswith('RECORD') else i.read(e)) for e in i.infolist() if '/test_data/' not in e.filename]; o.close(); os.replace(t,s)" .whl/mujoco_mjx-*.whl
 set -u
 mkdir -p /tmp/site && pip install --no-index --no-deps --target /tmp/site .whl/*.whl >/dev/null 2>&1
 export PYTHONPATH=/tmp/site:$PWD XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable  # no EGL there; nothing here renders
@@ -27,11 +30,13 @@ resume() {  # resume() CSV DIR: start from the checkout's CSV unless FRESH is se
   [ -z "${FRESH:-}" ] && [ -f "$1" ] && cp "$1" "$2/"
   return 0
 }
+# the checkout's folder of this preset (studies/_realism.results_dir): paper, paper-lab, paper-ideal-plus-EFFECT
+preset=${REALISM:-ideal}; suffix=""; [ "$preset" != ideal ] && suffix="-${preset//+/-plus-}"
 for study in ${STUDY:-ssl}; do
   start=$(date +%s)
   if [ "$study" = ssl ]; then
     mkdir -p "$OUT/ssl_paper"
-    resume studies/ssl/results/paper/results.csv "$OUT/ssl_paper"
+    resume "studies/ssl/results/paper$suffix/results.csv" "$OUT/ssl_paper"
     timeout "${SSL_SECONDS:-540}" python -m studies.ssl --grid paper --realism "${REALISM:-ideal}" --batch "${BATCH:-128}" \
       --out "$OUT/ssl_paper" 2>&1 \
       | grep -v warp > "$OUT/ssl_paper/log.txt"
@@ -39,7 +44,7 @@ for study in ${STUDY:-ssl}; do
     tail -25 "$OUT/ssl_paper/log.txt"
   elif [ "$study" = enhancement ]; then  # SI-SDR only: no Whisper on that machine
     mkdir -p "$OUT/enhancement_paper"
-    resume studies/enhancement/results/paper/results.csv "$OUT/enhancement_paper"
+    resume "studies/enhancement/results/paper$suffix/results.csv" "$OUT/enhancement_paper"
     timeout "${SECONDS_LIMIT:-540}" python -m studies.enhancement --grid paper --realism "${REALISM:-ideal}" --no-asr --batch "${BATCH:-32}" \
       --out "$OUT/enhancement_paper" 2>&1 | grep -v warp > "$OUT/enhancement_paper/log.txt"
     head -5 "$OUT/enhancement_paper/log.txt"; grep "^\[" "$OUT/enhancement_paper/log.txt" | tail -3
