@@ -86,14 +86,18 @@ def test_fitted_schedule_length_fits_the_time_left_and_respects_its_bounds():
 
 
 def test_fit_to_time_completes_the_decay_inside_the_limit(tmp_path):
+    """On a simulated clock (0.05 s per reading, so the machine's load cannot change the outcome): the schedule is
+    shortened to what the measured rate allows and the run ends by completing it, not by the limit cutting it."""
     config = get_config("tiny", num_steps=100_000, log_every=10, eval_every=100_000, checkpoint_every=100_000,
                         val_size=4, num_rooms=4)
-    T.train_and_evaluate(config, tmp_path / "run", quiet=True, time_limit_s=10.0, fit_to_time=True)
+    readings = iter(range(10**9))
+    clock = lambda: 0.05 * next(readings)  # noqa: E731
+    T.train_and_evaluate(config, tmp_path / "run", quiet=True, time_limit_s=10.0, fit_to_time=True, clock=clock)
     card = json.loads((tmp_path / "run" / "model_card.json").read_text())
     fitted = card["train_config"]["num_steps"]
-    # the run ended by completing its (shortened) schedule, not by the time limit cutting it short
     assert T.FIT_PROBE_STEPS < fitted < 100_000 and card["steps"] == fitted, card
     rows = [json.loads(x) for x in (tmp_path / "run" / T.METRICS).read_text().splitlines()]
+    assert rows[-1]["step"] == fitted
     assert rows[-1]["lr"] == pytest.approx(0.01 * config.learning_rate, rel=0.05)  # the decay's end value
     with pytest.raises(ValueError, match="time_limit_s"):
         T.train_and_evaluate(config, tmp_path / "other", quiet=True, fit_to_time=True)

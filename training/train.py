@@ -269,14 +269,16 @@ def fitted_num_steps(config: TrainConfig, step: int, steps_per_s: float, seconds
 
 
 def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_limit_s: float | None = None,
-                       stop_after: int | None = None, fit_to_time: bool = False) -> TrainState:
+                       stop_after: int | None = None, fit_to_time: bool = False,
+                       clock=time.perf_counter) -> TrainState:
     """Train `config` in `workdir`, resuming from its checkpoint; writes ``mask_net.msgpack`` at the end.
 
     `time_limit_s` or `stop_after` (steps in this invocation) end the run early but cleanly: the
     checkpoint is saved and the weights written, and a later call with the same config resumes.
     `fit_to_time` (with `time_limit_s`) measures the step rate over the first `FIT_PROBE_STEPS` steps
     after compilation and shortens ``num_steps`` (`fitted_num_steps`) so the cosine decay completes
-    within the limit, rather than being cut off at a high learning rate.
+    within the limit, rather than being cut off at a high learning rate. `clock` (seconds) times both; tests
+    pass a simulated one.
     """
     if fit_to_time and time_limit_s is None:
         raise ValueError("`fit_to_time` needs `time_limit_s`.")
@@ -311,12 +313,12 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
                       out_shardings=(replicated, replicated), donate_argnums=0)
     eval_fn = jax.jit(lambda s, b: eval_step(s, b, config), in_shardings=(replicated, sharded))
     data_key = jax.random.PRNGKey(config.data_seed)
-    tic, done_since = time.perf_counter(), 0
+    tic, done_since = clock(), 0
     step = start
     probe_from = None  # (step, time) once the first, compiling step is done
     with _DeferredInterrupt() as interrupt:  # Ctrl-C ends the current step, then saves (a second one forces)
         while step < config.num_steps:
-            if interrupt.requested or (time_limit_s is not None and time.perf_counter() - tic > time_limit_s) or (
+            if interrupt.requested or (time_limit_s is not None and clock() - tic > time_limit_s) or (
                     stop_after is not None and step - start >= stop_after):
                 save_checkpoint(workdir, state, config)
                 _write_metrics(workdir, rows)
@@ -327,10 +329,10 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
             done_since += 1
             if fit_to_time and probe_from is None:
                 jax.block_until_ready(metrics["loss"])
-                probe_from = (step, time.perf_counter())
+                probe_from = (step, clock())
             elif fit_to_time and step - probe_from[0] == FIT_PROBE_STEPS:
                 jax.block_until_ready(metrics["loss"])
-                now = time.perf_counter()
+                now = clock()
                 rate_now = FIT_PROBE_STEPS / (now - probe_from[1])
                 fitted = fitted_num_steps(config, step, rate_now, time_limit_s - (now - tic))
                 fit_to_time = False
@@ -342,7 +344,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
                     print(f"\n{rate_now:.2f} steps/s: the schedule ends at step {config.num_steps}", file=sys.stderr)
             if step % config.log_every == 0 or step == config.num_steps:
                 loss = float(metrics["loss"])
-                rate = done_since / (time.perf_counter() - tic)
+                rate = done_since / (clock() - tic)
                 row = {"step": step, "loss": loss, "mse": float(metrics["mse"]),
                        "grad_norm": float(metrics["grad_norm"]),
                        "lr": float(learning_rate_schedule(config)(step - 1)), "steps_per_s": rate}
@@ -363,7 +365,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
         raise KeyboardInterrupt
     if not quiet:
         print(file=sys.stderr)
-    elapsed = time.perf_counter() - tic
+    elapsed = clock() - tic
     quality = validation_quality(state, config, val_banks, config.val_size)
     card = {"config": config.name, "steps": int(state.step), "train_seconds_this_run": elapsed,
             "devices": f"{jax.device_count()} x {jax.devices()[0].device_kind}",
