@@ -76,7 +76,7 @@ def study_items() -> dict[str, Items]:
     ssl_items.noises = {(kind, splits.noise_seed("test", 0)) for kind in ssl.GRIDS["paper"]["kinds"]}
     out["ssl"] = ssl_items
     enh = Items(rooms=[room], units={LAB.unit_seed})
-    for group in enhancement.groups("paper"):
+    for group in enhancement.groups("paper") + enhancement.groups("wer"):  # the quick grid's are the paper's
         for segment in group.segments:
             enh.add_utterances(E.segment_ids(segment))
         enh.noises.add((group.noise, splits.noise_seed("test", 0)))
