@@ -309,8 +309,11 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
                 for i in range(max(1, config.val_size // config.batch_size))]
     val_batches = [make(val_banks, k) for k in val_keys]
     state = jax.device_put(state, replicated)
-    step_fn = jax.jit(lambda s, b: train_step(s, b, config), in_shardings=(replicated, sharded),
-                      out_shardings=(replicated, replicated), donate_argnums=0)
+    def compiled_step(cfg: TrainConfig):  # the jitted step of `cfg` (its schedule is baked in)
+        return jax.jit(lambda s, b: train_step(s, b, cfg), in_shardings=(replicated, sharded),
+                       out_shardings=(replicated, replicated), donate_argnums=0)
+
+    step_fn = compiled_step(config)
     eval_fn = jax.jit(lambda s, b: eval_step(s, b, config), in_shardings=(replicated, sharded))
     data_key = jax.random.PRNGKey(config.data_seed)
     tic, done_since = clock(), 0
@@ -338,8 +341,7 @@ def train_and_evaluate(config: TrainConfig, workdir, quiet: bool = False, time_l
                 fit_to_time = False
                 if fitted != config.num_steps:
                     config = dataclasses.replace(config, num_steps=fitted)
-                    step_fn = jax.jit(lambda s, b: train_step(s, b, config), in_shardings=(replicated, sharded),
-                                      out_shardings=(replicated, replicated), donate_argnums=0)
+                    step_fn = compiled_step(config)
                 if not quiet:
                     print(f"\n{rate_now:.2f} steps/s: the schedule ends at step {config.num_steps}", file=sys.stderr)
             if step % config.log_every == 0 or step == config.num_steps:
