@@ -151,3 +151,38 @@ def test_shipped_masks_do_not_depend_on_the_input_level(held_out_mixtures):
     for gain in (1e-4, 1e-2, 1e2, 1e4):
         scaled = predict(config, variables, spec_y * jnp.complex64(gain))
         assert float(jnp.max(jnp.abs(scaled - base))) < 1e-4, gain
+
+
+def test_scan_lstm_matches_the_reference_and_pytorch_on_the_shipped_weights_at_the_studies_length():
+    """The CPU half of the cuDNN question (issue 26): with the shipped weights, on the network's own features over
+    the studies' 375 frames, the scan backend equals JAX's `lstm_ref` and PyTorch's `nn.LSTM` (two independent
+    programs of the cuDNN equations). So the 0.98 disagreement seen on the GPU lies in the cuDNN path, not in the
+    scan; `benchmarks/masker_backends.py` narrows it down there."""
+    torch = pytest.importorskip("torch")
+    config, variables = M.load_mask_net(backend="scan")
+    rng = np.random.default_rng(3)
+    spectrum = jnp.asarray(rng.standard_normal((4, 257, 375)) + 1j * rng.standard_normal((4, 257, 375)), jnp.complex64)
+    features = jnp.swapaxes(M.log_magnitude(M.normalise_level(spectrum)), 1, 2)
+    norm, stats = variables["params"]["norm"], variables["batch_stats"]["norm"]
+    x = ((features - stats["mean"][None, None]) / jnp.sqrt(stats["var"][None, None] + 1e-5) * norm["scale"][None, None]
+         + norm["bias"][None, None])
+    weights = jnp.asarray(variables["params"]["lstm"])
+    ours = np.asarray(jax.jit(M.lstm_layers, static_argnums=2)(weights, x, config))
+    h = config.hidden
+    w_ih, w_hh, b_ih, b_hh = rnn.unpack_lstm_weights(weights, 257, h, 2, True)
+    zeros = jnp.zeros((4, 4, h), jnp.float32)
+    ref, _, _ = rnn.lstm_ref(x, zeros, zeros, w_ih, w_hh, b_ih, b_hh, jnp.full((4,), 375, jnp.int32), 257, h, 2,
+                             0.0, True)
+    net = torch.nn.LSTM(257, h, 2, batch_first=True, bidirectional=True)
+    with torch.no_grad():
+        for layer in range(2):
+            for k, suffix in enumerate(("", "_reverse")):
+                for name, part in (("weight_ih", w_ih), ("weight_hh", w_hh), ("bias_ih", b_ih), ("bias_hh", b_hh)):
+                    getattr(net, f"{name}_l{layer}{suffix}").copy_(torch.from_numpy(np.array(part[2 * layer + k])))
+        theirs = net(torch.from_numpy(np.array(x)))[0].numpy()
+    # Outputs lie in (-1, 1); three float32 programs summing in different orders drift apart through the
+    # recurrence by about 1e-6 here. 1e-4 is the issue's bar for "agree"; a swapped gate, a missing bias or an
+    # unreversed backward direction moves the outputs by more than 0.1.
+    np.testing.assert_allclose(ours, np.asarray(ref), atol=1e-4)
+    np.testing.assert_allclose(ours, theirs, atol=1e-4)
+    assert float(np.abs(ours).max()) > 0.5  # the trained network is driven, not idling near 0
