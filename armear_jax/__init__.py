@@ -19,6 +19,10 @@ the reference) and 0-based in code (index 15).
 """
 
 from armear_jax.beamforming import (
+    BEAMFORMERS as BEAMFORMERS,
+    beamformer_weights as beamformer_weights,
+    gev_weights_per_reference as gev_weights_per_reference,
+    mwf_weights_per_reference as mwf_weights_per_reference,
     LOADING as LOADING,
     REFERENCE_MIC as REFERENCE_MIC,
     apply_weights as apply_weights,
@@ -48,6 +52,10 @@ from armear_jax.grids import (
     wrap_angle as wrap_angle,
 )
 from armear_jax.localisation import (
+    LOCALISERS as LOCALISERS,
+    LOCALISER_TITLES as LOCALISER_TITLES,
+    gevd_music_map as gevd_music_map,
+    localisation_map as localisation_map,
     SrpWeights as SrpWeights,
     frame_azimuths as frame_azimuths,
     local_grid as local_grid,
@@ -94,6 +102,7 @@ from armear_jax.numerics import (
     diagonal_load as diagonal_load,
     hermitian_part as hermitian_part,
     phase_normalise as phase_normalise,
+    principal_generalised_eigenvector as principal_generalised_eigenvector,
     safe_abs as safe_abs,
     safe_divide as safe_divide,
     segment_closest_parameters as segment_closest_parameters,

@@ -1,11 +1,25 @@
-"""Mask-based MVDR beamforming (Souden et al. 2010), the paper's speech-enhancement stage.
+"""Mask-based beamformers from the speech and noise SCMs: the paper's Souden MVDR, GEV-BAN and the MWF.
 
-``w(f) = Φ_BB(f)^-1 Φ_XX(f) u / tr(Φ_BB(f)^-1 Φ_XX(f))`` with ``u`` the one-hot reference
-(mic 16, index 15, by default). Output ``Z(t, f) = w(f)^H Y(t, f)``.
+One interface: a beamformer maps ``Φ_XX, Φ_BB [F, C, C]`` to weights for every reference ``[R, F, C]``
+(R = C; `BEAMFORMERS`, by name); `beamformer_weights` takes one reference's ``[F, C]``. Output
+``Z(t, f) = w(f)^H Y(t, f)`` (`apply_weights`).
+
+- ``"mvdr"`` (the paper): ``w = Φ_BB^-1 Φ_XX u / tr(Φ_BB^-1 Φ_XX)``, u the one-hot reference (mic 16,
+  index 15, by default). Distortionless at the reference for a rank-1 Φ_XX.
+- ``"gev"``: the principal generalised eigenvector of ``(Φ_XX, Φ_BB)``, the filter of maximum output SNR
+  (Warsitz and Haeb-Umbach 2007), scaled by blind analytic normalisation
+  ``g = sqrt(wᴴ Φ_BB Φ_BB w / C) / (wᴴ Φ_BB w)`` and phase-aligned with the reference's speech
+  (``arg wᴴ Φ_XX u = 0``) so the bins add up coherently.
+- ``"mwf"``: the multichannel Wiener filter ``w = (Φ_XX + Φ_BB)^-1 Φ_XX u``, the minimum mean-square error
+  estimate of the reference's speech image (trades speech distortion for less residual noise).
 
 References:
   M. Souden, J. Benesty, S. Affes, "On optimal frequency-domain multichannel linear filtering
   for noise reduction", IEEE TASLP 18(2), 2010.
+  E. Warsitz, R. Haeb-Umbach, "Blind acoustic beamforming based on generalized eigenvalue
+  decomposition", IEEE TASLP 15(5), 2007 (GEV and BAN).
+  J. Heymann, L. Drude, R. Haeb-Umbach, "Neural network based spectral mask estimation for acoustic
+  beamforming", ICASSP 2016 (mask-based GEV-BAN).
   H. Erdogan et al., "Improved MVDR beamforming using single-channel mask prediction
   networks", Interspeech 2016 (reference selection by estimated output SNR).
 """
@@ -16,10 +30,14 @@ import jax
 import jax.numpy as jnp
 
 from armear_jax import _checks
-from armear_jax.numerics import diagonal_load, safe_divide, solve_hermitian_pd
+from armear_jax.numerics import (
+    abs_sq, diagonal_load, principal_generalised_eigenvector, safe_abs, safe_divide, safe_sqrt,
+    solve_hermitian_pd,
+)
 
-__all__ = ["REFERENCE_MIC", "LOADING", "REFERENCE_CRITERIA", "mvdr_weights", "mvdr_weights_per_reference",
-           "apply_weights", "output_snr", "predicted_distortion", "select_reference"]
+__all__ = ["REFERENCE_MIC", "LOADING", "REFERENCE_CRITERIA", "BEAMFORMERS", "beamformer_weights", "mvdr_weights",
+           "mvdr_weights_per_reference", "gev_weights_per_reference", "mwf_weights_per_reference", "apply_weights",
+           "output_snr", "predicted_distortion", "select_reference"]
 
 REFERENCE_MIC = 15  # mic 16 in the paper's 1-based numbering
 # Default diagonal loading of Φ_BB, relative to its mean eigenvalue. 1e-6 was too little for float32: a strong
@@ -105,6 +123,62 @@ def mvdr_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: fl
     numerator = _whitened_speech(phi_xx, phi_bb, loading)  # [F, C, R]: column r is w for reference r, unscaled
     trace = jnp.trace(numerator, axis1=-2, axis2=-1)[:, None, None]
     return jnp.einsum("fcr->rfc", safe_divide(numerator, jnp.broadcast_to(trace, numerator.shape)))
+
+
+def gev_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING) -> jax.Array:
+    """GEV-BAN weights for every reference: ``[F, C, C], [F, C, C] -> [R, F, C]``.
+
+    ``w`` the principal generalised eigenvector of ``Φ_XX w = λ Φ_BB' w`` (Φ_BB' = Φ_BB loaded by `loading`
+    relative to its mean eigenvalue; `principal_generalised_eigenvector`), scaled by the blind analytic
+    normalisation ``g = sqrt(wᴴ Φ_BB' Φ_BB' w / C) / (wᴴ Φ_BB' w)``; for reference r its phase makes
+    ``wᴴ Φ_XX u_r`` real and positive. The references differ only in that phase; the output SNR
+    ``wᴴ Φ_XX w / wᴴ Φ_BB w`` is the largest any filter reaches in each bin. Zero weights where Φ_XX is zero.
+    """
+    _check_scms(phi_xx, phi_bb)
+    loaded = diagonal_load(phi_bb, loading)
+    w, _ = principal_generalised_eigenvector(phi_xx, loaded)  # [F, C], wᴴ Φ_BB' w = 1
+    whitened = jnp.einsum("fcd,fd->fc", loaded, w)
+    ban = safe_sqrt(jnp.sum(abs_sq(whitened), axis=-1) / w.shape[-1])  # [F]; the denominator is 1
+    cross = jnp.einsum("fc,fcr->rf", jnp.conj(w), phi_xx)  # [R, F] wᴴ Φ_XX u_r
+    magnitude = safe_abs(cross)  # exact at any level: the phase of a quiet bin is as good as a loud one's
+    positive = magnitude > 0
+    phase = jnp.where(positive, cross / jnp.where(positive, magnitude, 1.0).astype(cross.dtype), 1.0)
+    return w[None] * (ban[None].astype(w.dtype) * phase.astype(w.dtype))[..., None]
+
+
+def mwf_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = LOADING) -> jax.Array:
+    """Multichannel Wiener filters for every reference: ``[F, C, C], [F, C, C] -> [R, F, C]``.
+
+    ``w_r = (Φ_XX + Φ_BB')^-1 Φ_XX u_r``, Φ_BB' loaded by `loading` (as the MVDR): the minimiser of
+    ``E|wᴴ Y - X_r|²`` when speech and noise are uncorrelated. One solve serves every reference.
+    """
+    _check_scms(phi_xx, phi_bb)
+    return jnp.einsum("fcr->rfc", solve_hermitian_pd(phi_xx + diagonal_load(phi_bb, loading), phi_xx))
+
+
+# name -> (Φ_XX, Φ_BB, loading) -> weights for every reference [R, F, C]
+BEAMFORMERS = {"mvdr": mvdr_weights_per_reference, "gev": gev_weights_per_reference,
+               "mwf": mwf_weights_per_reference}
+
+
+def _beamformer(name: str):
+    if name not in BEAMFORMERS:
+        raise ValueError(f"`beamformer` must be one of {tuple(BEAMFORMERS)}; got {name!r}.")
+    return BEAMFORMERS[name]
+
+
+def beamformer_weights(phi_xx: jax.Array, phi_bb: jax.Array, reference: int | jax.Array = REFERENCE_MIC,
+                       beamformer: str = "mvdr", loading: float = LOADING) -> jax.Array:
+    """Weights ``[F, C]`` of the named beamformer (`BEAMFORMERS`) at one 0-based reference (may be traced).
+
+    ``"mvdr"`` is `mvdr_weights`; the others index their every-reference weights.
+    """
+    function = _beamformer(beamformer)
+    _check_scms(phi_xx, phi_bb)
+    _check_reference(reference, phi_xx.shape[-1])
+    if beamformer == "mvdr":
+        return mvdr_weights(phi_xx, phi_bb, reference, loading)
+    return function(phi_xx, phi_bb, loading)[reference]
 
 
 def _quadratic_forms(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> tuple[jax.Array, jax.Array]:

@@ -1,4 +1,8 @@
-"""SRP-PHAT localisation: plain (per frame or integrated) and noise-whitened (the paper's SSL).
+"""Localisers: noise-whitened SRP-PHAT (the paper's SSL), plain SRP-PHAT and GEVD-MUSIC.
+
+One interface: a localiser maps an STFT ``[C, F, T]``, the pooled speech mask ``[F, T]``, the steering
+(`SrpWeights`) and the oSCM rate α to a map ``[T, G]`` whose per-frame peak is the direction (`LOCALISERS`,
+by name; `localisation_map`). Plain SRP-PHAT ignores the mask; the other two use the online SCMs.
 
 The paper's SSL (eqs. for P, E and W): online SCMs Φ̂_XX(t), Φ̂_BB(t) from the pooled mask,
 whitened ``P(t, f) = Φ̂_BB(t, f)^-1 Φ̂_XX(t, f)``, PHAT on its entries ``φ_uv``, then
@@ -11,6 +15,9 @@ left out. Since ``W_vu = conj(W_uv)``, both orders of a pair fold into one term 
 P = C (C - 1) / 2 pairs ``u < v``: ``ψ_p = φ̃_uv + conj(φ̃_vu)``. A per-frame map is one real
 matrix product ``[T, F P] @ [F P, G]``; maps are normalised so a coherent source peaks at 1.
 The whole map ``[T, G]`` is returned; peak picking and the median over frames are separate.
+
+GEVD-MUSIC (Nakamura et al., "Intelligent sound source localization for dynamic environments", IROS 2009; HARK's
+LocalizeMUSIC with GEVD) is MUSIC on the same online SCMs with the noise SCM as the metric: see `gevd_music_map`.
 """
 
 from __future__ import annotations
@@ -23,7 +30,9 @@ import numpy as np
 from armear_jax import _checks
 from armear_jax.covariance import online_scms, spatial_covariance
 from armear_jax.grids import azimuth, wrap_angle
-from armear_jax.numerics import diagonal_load, phase_normalise, solve_hermitian_pd
+from armear_jax.numerics import (
+    abs_sq, diagonal_load, phase_normalise, principal_generalised_eigenvector, safe_sqrt, solve_hermitian_pd,
+)
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig, bin_frequencies
 from armear_jax.steering import SPEED_OF_SOUND, far_field_steering, mic_pairs
 
@@ -35,6 +44,10 @@ __all__ = [
     "srp_phat_map",
     "srp_phat_integrated",
     "whitened_srp_phat_map",
+    "gevd_music_map",
+    "LOCALISERS",
+    "LOCALISER_TITLES",
+    "localisation_map",
     "peak_directions",
     "frame_azimuths",
     "median_azimuth",
@@ -172,6 +185,15 @@ def whitened_scm(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-3) ->
     return solve_hermitian_pd(diagonal_load(phi_bb, loading), phi_xx)
 
 
+def _online_scms(stft: jax.Array, mask: jax.Array, weights: SrpWeights, alpha: float):
+    _check_weights(stft, weights)
+    _checks.check_rank(mask, 2, "mask", "[F, T] (pooled)")
+    if mask.shape != stft.shape[1:]:
+        raise ValueError(f"`mask` must be [F, T] = {tuple(stft.shape[1:])} to match `stft`; got {tuple(mask.shape)}.")
+    lo, hi = weights.bins
+    return online_scms(stft[:, lo:hi], mask[lo:hi], alpha)
+
+
 def whitened_srp_phat_map(
     stft: jax.Array,
     mask: jax.Array,
@@ -188,16 +210,79 @@ def whitened_srp_phat_map(
       alpha: oSCM adaptation rate (paper: 0.1).
       loading: relative diagonal loading of Φ̂_BB.
     """
-    _check_weights(stft, weights)
-    _checks.check_rank(mask, 2, "mask", "[F, T] (pooled)")
-    if mask.shape != stft.shape[1:]:
-        raise ValueError(f"`mask` must be [F, T] = {tuple(stft.shape[1:])} to match `stft`; got {tuple(mask.shape)}.")
-    lo, hi = weights.bins
-    phi_xx, phi_bb = online_scms(stft[:, lo:hi], mask[lo:hi], alpha)  # [T, F', C, C]
+    phi_xx, phi_bb = _online_scms(stft, mask, weights, alpha)  # [T, F', C, C]
     whitened = phase_normalise(whitened_scm(phi_xx, phi_bb, loading))
     u, v = mic_pairs(stft.shape[0])
     folded = whitened[..., u, v] + jnp.conj(whitened[..., v, u])  # [T, F', P]
     return srp_map(folded, weights)
+
+
+MUSIC_FLOOR = 1e-6  # the noise-subspace power is kept above this share of dᴴ Φ_BB^-1 d (a bounded pseudo-spectrum)
+
+
+def gevd_music_map(
+    stft: jax.Array,
+    mask: jax.Array,
+    weights: SrpWeights,
+    alpha: float = 0.1,
+    loading: float = 1e-3,
+    frames_per_step: int = 8,
+) -> jax.Array:
+    """GEVD-MUSIC on the online SCMs, one talker: ``[C, F, T], [F, T] -> [T, G]``.
+
+    MUSIC in the noise-whitened space: with ``Φ̂_BB = L Lᴴ``, whitened steering ``d̃ = L^-1 d`` and the
+    orthonormal eigenvectors ``v_m`` of ``L^-1 Φ̂_XX L^-H`` (λ₁ the largest), the pseudo-spectrum per frame t and
+    bin f is ``P = ‖d̃‖² / Σ_{m ≥ 2} |d̃ᴴ v_m|²``. With the generalised eigenvectors ``e_m = L^-H v_m``
+    (``Φ̂_XX e_m = λ_m Φ̂_BB e_m``, ``e_mᴴ Φ̂_BB e_m = 1``) this is
+
+        P(t, f, θ) = dᴴ Φ̂_BB^-1 d / (dᴴ Φ̂_BB^-1 d - |dᴴ e₁|²),
+
+    one over the whitened steering's share outside the talker's subspace: 1 far from the talker, large at it.
+    (With the unwhitened ``dᴴ d`` as numerator, as the formula is sometimes written, a strong directional noise
+    makes ``dᴴ Φ̂_BB^-1 d`` small and the map peaks at the noise instead.) The broadband map weights each bin by ``sqrt(λ₁)`` as HARK
+    does: ``P(t, θ) = Σ_f sqrt(λ₁(t, f)) P(t, f, θ) / Σ_f sqrt(λ₁(t, f))``. Only the principal eigenvector is
+    needed, by power iteration (`principal_generalised_eigenvector`). Φ̂_BB is loaded by `loading` relative to
+    its mean eigenvalue; the denominator is floored at `MUSIC_FLOOR` of ``dᴴ Φ̂_BB^-1 d``, so the map is finite
+    and, like every term above, independent of the recording's level. Frames go `frames_per_step` at a time
+    (memory ``~ frames_per_step F' C G``).
+
+    Args:
+      stft: ``[C, F, T]`` complex STFT; mask: ``[F, T]`` pooled speech mask; weights: `SrpWeights` for these C
+        mics; alpha: oSCM rate; loading: relative loading of Φ̂_BB.
+    """
+    phi_xx, phi_bb = _online_scms(stft, mask, weights, alpha)  # [T, F', C, C]
+    steering = weights.steering  # [F', C, G]
+
+    def frame(scms):
+        speech, noise = scms
+        noise = diagonal_load(noise, loading)
+        principal, eigenvalue = principal_generalised_eigenvector(speech, noise)  # [F', C], [F']
+        total = jnp.real(jnp.sum(jnp.conj(steering) * solve_hermitian_pd(noise, steering), axis=1))  # [F', G]
+        signal = abs_sq(jnp.einsum("fc,fcg->fg", jnp.conj(principal), steering))
+        pseudo = total / jnp.maximum(total - signal, MUSIC_FLOOR * total)
+        band = safe_sqrt(jnp.maximum(eigenvalue, 0.0))  # [F']
+        return (band @ pseudo) / jnp.maximum(jnp.sum(band), jnp.finfo(band.dtype).tiny)
+
+    return jax.lax.map(frame, (phi_xx, phi_bb), batch_size=frames_per_step)
+
+
+def _plain_srp_phat(stft: jax.Array, mask: jax.Array, weights: SrpWeights, alpha: float = 0.1) -> jax.Array:
+    del mask, alpha  # the baseline uses neither
+    return srp_phat_map(stft, weights)
+
+
+# name -> (stft [C, F, T], pooled mask [F, T], SrpWeights, alpha) -> map [T, G]
+LOCALISERS = {"whitened-srp-phat": whitened_srp_phat_map, "srp-phat": _plain_srp_phat,
+              "gevd-music": gevd_music_map}
+LOCALISER_TITLES = {"whitened-srp-phat": "whitened SRP-PHAT", "srp-phat": "SRP-PHAT", "gevd-music": "GEVD-MUSIC"}
+
+
+def localisation_map(stft: jax.Array, mask: jax.Array, weights: SrpWeights, alpha: float = 0.1,
+                     localiser: str = "whitened-srp-phat") -> jax.Array:
+    """The named localiser's map ``[T, G]`` (`LOCALISERS`): ``[C, F, T], [F, T] -> [T, G]``."""
+    if localiser not in LOCALISERS:
+        raise ValueError(f"`localiser` must be one of {tuple(LOCALISERS)}; got {localiser!r}.")
+    return LOCALISERS[localiser](stft, mask, weights, alpha)
 
 
 def peak_directions(power_map: jax.Array, directions: jax.Array) -> jax.Array:

@@ -23,7 +23,12 @@ __all__ = [
     "hermitian_part",
     "diagonal_load",
     "solve_hermitian_pd",
+    "principal_generalised_eigenvector",
 ]
+
+# Power iterations of `principal_generalised_eigenvector`: the direction error falls as (λ₂/λ₁)^k, so 40 steps
+# reach float32 resolution for an eigenvalue gap of 1.6 or more (0.62⁴⁰ ≈ 5e-9).
+POWER_ITERATIONS = 40
 
 
 def _real_dtype(dtype):
@@ -202,3 +207,33 @@ def segment_distance(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array)
     """Shortest distance between segments ``a0-a1`` and ``b0-b1`` (``[..., 3]`` each), grad-safe."""
     s, t = segment_closest_parameters(a0, a1, b0, b1)
     return safe_norm((a0 - b0) + s[..., None] * (a1 - a0) - t[..., None] * (b1 - b0), axis=-1)
+
+
+def principal_generalised_eigenvector(a: jax.Array, b: jax.Array,
+                                      iterations: int = POWER_ITERATIONS) -> tuple[jax.Array, jax.Array]:
+    """Principal eigenpair of the Hermitian-definite pencil ``A e = λ B e`` on ``[..., C, C]`` matrices.
+
+    `a` Hermitian positive semi-definite, `b` Hermitian positive definite (load it, `diagonal_load`). Returns
+    ``e [..., C]`` normalised to ``eᴴ B e = 1`` (the phase is arbitrary) and the largest eigenvalue ``λ [...]``.
+
+    Power iteration on ``M = B⁻¹ A`` (similar to the Hermitian ``B^-1/2 A B^-1/2``, so its eigenvalues are real
+    and ``>= 0``), started from the column of M of largest norm (never orthogonal to the principal
+    eigenvector unless that is degenerate). Plain JAX operations, no LAPACK eigensolver: it vmaps, differentiates
+    and runs the same on every backend (see `solve_hermitian_pd`). Where ``A = 0`` the result is ``e = 0``,
+    ``λ = 0`` rather than a NaN. When the two largest eigenvalues are close, e is some unit vector of their span,
+    whose Rayleigh quotient is still within ``(λ₂/λ₁)^(2k)`` of λ₁.
+    """
+    if a.shape != b.shape or a.shape[-1] != a.shape[-2]:
+        raise ValueError(f"need A and B [..., C, C] of one shape; got {tuple(a.shape)} and {tuple(b.shape)}.")
+    m = solve_hermitian_pd(b, a)  # [..., C, C]
+    strongest = jnp.argmax(jnp.sum(abs_sq(m), axis=-2), axis=-1)  # [...]
+    start = jnp.take_along_axis(m, strongest[..., None, None], axis=-1)[..., 0]  # [..., C]
+
+    def unit(x):  # any scale: the eigenvalues are ratios of the two matrices, so no absolute floor applies
+        norm = safe_norm(x)
+        return x * jnp.where(norm > 0, 1.0 / jnp.where(norm > 0, norm, 1.0), 0.0)[..., None].astype(x.dtype)
+
+    x = jax.lax.fori_loop(0, iterations, lambda _, v: unit(jnp.einsum("...cd,...d->...c", m, v)), unit(start))
+    b_norm = jnp.real(jnp.einsum("...c,...cd,...d->...", jnp.conj(x), b, x))
+    e = x * jnp.where(b_norm > 0, jax.lax.rsqrt(jnp.where(b_norm > 0, b_norm, 1.0)), 0.0)[..., None].astype(x.dtype)
+    return e, jnp.real(jnp.einsum("...c,...cd,...d->...", jnp.conj(e), a, e))

@@ -3,7 +3,8 @@
 record at the start pose → masks → SSL on sub-arrays A+B (online SCMs, α, median azimuth) →
 turn and take the face-detection configuration (scan if no face) → face, depth, 3-D position →
 IK to the listening pose (checked) → move (timed by the joint-speed limits, checked) → record →
-masks → MVDR with reference mic 16 → enhanced audio → ASR.
+masks → MVDR with reference mic 16 → enhanced audio → ASR. The localiser and the beamformer are chosen by name
+(`localisation.LOCALISERS`, `beamforming.BEAMFORMERS`; the paper's by default).
 
 The simulated backends are in `armear_jax.simulation`; the real ones in `hardware/`. Every
 failure (no face, talker too close, out of reach, unsafe move) ends in a `PipelineResult` whose
@@ -27,16 +28,16 @@ from armear_jax.arm.kinematics import ArmModel, mic_positions
 from armear_jax.arm.listening import ListeningPlan, ListeningSpec, listening_pose
 from armear_jax.arm.poses import named_pose
 from armear_jax.arm.safety import Environment, Margins, check_trajectory, plan_trajectory
-from armear_jax.beamforming import REFERENCE_MIC, apply_weights, mvdr_weights, select_reference
+from armear_jax.beamforming import BEAMFORMERS, REFERENCE_MIC, apply_weights, beamformer_weights, select_reference
 from armear_jax.covariance import masked_scms
 from armear_jax.grids import azimuth, icosphere
-from armear_jax.localisation import frame_azimuths, median_azimuth, srp_weights, whitened_srp_phat_map
+from armear_jax.localisation import LOCALISER_TITLES, LOCALISERS, frame_azimuths, localisation_map, median_azimuth, srp_weights
 from armear_jax.masks import ideal_ratio_mask, pool_masks
 from armear_jax.stft import istft, stft
 from armear_jax.synthetic import SUBARRAYS
 
 __all__ = ["Recording", "ArmBackend", "MicrophoneBackend", "CameraBackend", "PipelineConfig", "SslResult",
-           "PipelineResult", "oracle_masker", "dnn_masker", "localise", "mvdr_enhance", "run_pipeline",
+           "PipelineResult", "oracle_masker", "dnn_masker", "localise", "enhance", "run_pipeline",
            "talker_azimuth_deg"]
 
 
@@ -90,6 +91,8 @@ class PipelineConfig:
       scan_step_deg, scan_steps: the face search around the SSL azimuth.
       environment, margins: what every pose and move is checked against.
       listening: `ListeningSpec` of the approach.
+      localiser: a name in `localisation.LOCALISERS` (the paper: "whitened-srp-phat").
+      beamformer: a name in `beamforming.BEAMFORMERS` (the paper: "mvdr").
     """
 
     start_pose: str | tuple[float, ...] = "stat_1"
@@ -103,6 +106,14 @@ class PipelineConfig:
     environment: Environment = Environment()
     margins: Margins = Margins()
     listening: ListeningSpec = ListeningSpec()
+    localiser: str = "whitened-srp-phat"
+    beamformer: str = "mvdr"
+
+    def __post_init__(self):
+        if self.localiser not in LOCALISERS:
+            raise ValueError(f"`localiser` must be one of {tuple(LOCALISERS)}; got {self.localiser!r}.")
+        if self.beamformer not in BEAMFORMERS:
+            raise ValueError(f"`beamformer` must be one of {tuple(BEAMFORMERS)}; got {self.beamformer!r}.")
 
     def start_q(self) -> np.ndarray:
         return named_pose(self.start_pose) if isinstance(self.start_pose, str) else np.asarray(self.start_pose, float)
@@ -159,26 +170,30 @@ def dnn_masker(weights=None) -> Masker:
     return lambda recording, spectrum: predict(variables, spectrum)
 
 
-@functools.partial(jax.jit, static_argnames=("alpha",))
-def _ssl_map(spectrum, masks, weights, alpha):
-    return whitened_srp_phat_map(spectrum, pool_masks(masks), weights, alpha)
+@functools.partial(jax.jit, static_argnames=("alpha", "localiser"))
+def _ssl_map(spectrum, masks, weights, alpha, localiser):
+    return localisation_map(spectrum, pool_masks(masks), weights, alpha, localiser)
 
 
 def localise(spectrum: jax.Array, masks: jax.Array, mics: jax.Array, grid: jax.Array | None = None,
-             alpha: float = 0.1) -> SslResult:
-    """The paper's SSL: whitened SRP-PHAT on online SCMs, median azimuth over frames.
+             alpha: float = 0.1, localiser: str = "whitened-srp-phat") -> SslResult:
+    """SSL with the named localiser (default the paper's whitened SRP-PHAT on online SCMs), median azimuth
+    over frames.
 
     Args:
       spectrum: ``[C, F, T]`` STFT of the SSL channels; masks ``[C, F, T]`` their speech masks
-        (pooled by max); mics ``[C, 3]`` their positions (m); grid ``[G, 3]`` (default icosphere(4)).
+        (pooled by max); mics ``[C, 3]`` their positions (m); grid ``[G, 3]`` (default icosphere(4));
+        localiser: a name in `localisation.LOCALISERS`.
     """
+    if localiser not in LOCALISERS:
+        raise ValueError(f"`localiser` must be one of {tuple(LOCALISERS)}; got {localiser!r}.")
     _checks.check_rank(spectrum, 3, "spectrum", "[C, F, T]")
     _checks.check_rank(mics, 2, "mics", "[C, 3]")
     if mics.shape != (spectrum.shape[0], 3):
         raise ValueError(f"`mics` must be [C, 3] = {(spectrum.shape[0], 3)} for `spectrum` {tuple(spectrum.shape)}; "
                          f"got {tuple(mics.shape)}.")
     grid = icosphere(4) if grid is None else grid
-    power = _ssl_map(spectrum, masks, srp_weights(mics, grid), alpha)
+    power = _ssl_map(spectrum, masks, srp_weights(mics, grid), alpha, localiser)
     frames = frame_azimuths(power, grid)
     median = float(np.rad2deg(median_azimuth(frames))) % 360.0
     return SslResult(median, np.asarray(power), np.asarray(grid), np.rad2deg(np.asarray(frames)) % 360.0)
@@ -187,25 +202,28 @@ def localise(spectrum: jax.Array, masks: jax.Array, mics: jax.Array, grid: jax.A
 AUTO_REFERENCES = {"auto": "snr", "auto-sdr": "sdr"}  # `reference` names -> `select_reference` criteria
 
 
-@functools.partial(jax.jit, static_argnames="criterion")
-def _mvdr(spectrum, masks, reference, criterion=None):
+@functools.partial(jax.jit, static_argnames=("criterion", "beamformer"))
+def _beamform(spectrum, masks, reference, criterion=None, beamformer="mvdr"):
     phi_xx, phi_bb = masked_scms(spectrum, masks)
     chosen = reference if criterion is None else select_reference(phi_xx, phi_bb, criterion=criterion)
-    return apply_weights(mvdr_weights(phi_xx, phi_bb, chosen), spectrum), chosen
+    return apply_weights(beamformer_weights(phi_xx, phi_bb, chosen, beamformer), spectrum), chosen
 
 
-def mvdr_enhance(spectrum: jax.Array, masks: jax.Array, reference: int | str = REFERENCE_MIC,
-                 length: int | None = None) -> tuple[np.ndarray, int]:
-    """Mask-based Souden MVDR (per-channel masks, full-utterance SCMs): ``[C, F, T], [C, F, T] -> [N]``
-    and the reference used (0-based; ``"auto"`` picks it by estimated output SNR, ``"auto-sdr"`` by estimated SDR
-    against each reference's own image, `select_reference`)."""
+def enhance(spectrum: jax.Array, masks: jax.Array, reference: int | str = REFERENCE_MIC,
+            length: int | None = None, beamformer: str = "mvdr") -> tuple[np.ndarray, int]:
+    """Mask-based beamforming (per-channel masks, full-utterance SCMs; default the paper's Souden MVDR):
+    ``[C, F, T], [C, F, T] -> [N]`` and the reference used (0-based; ``"auto"`` picks it by the MVDR's estimated
+    output SNR, ``"auto-sdr"`` by its estimated SDR against each reference's own image, `select_reference`,
+    whichever `beamformer`, a name in `beamforming.BEAMFORMERS`, then filters)."""
     _checks.check_rank(spectrum, 3, "spectrum", "[C, F, T]")
     if masks.shape != spectrum.shape:
         raise ValueError(f"`masks` must be [C, F, T] = {tuple(spectrum.shape)}; got {tuple(masks.shape)}.")
+    if beamformer not in BEAMFORMERS:
+        raise ValueError(f"`beamformer` must be one of {tuple(BEAMFORMERS)}; got {beamformer!r}.")
     if isinstance(reference, str) and reference in AUTO_REFERENCES:
-        output, chosen = _mvdr(spectrum, masks, jnp.asarray(0), AUTO_REFERENCES[reference])
+        output, chosen = _beamform(spectrum, masks, jnp.asarray(0), AUTO_REFERENCES[reference], beamformer)
     elif isinstance(reference, (int, np.integer)) and 0 <= int(reference) < spectrum.shape[0]:
-        output, chosen = _mvdr(spectrum, masks, jnp.asarray(int(reference)))
+        output, chosen = _beamform(spectrum, masks, jnp.asarray(int(reference)), None, beamformer)
     else:
         raise ValueError(f"`reference` must be one of {tuple(AUTO_REFERENCES)} or a channel index "
                          f"0..{spectrum.shape[0] - 1}; got {reference!r}.")
@@ -261,11 +279,11 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
     spectrum = stft(jnp.asarray(first.audio))
     clock.stage("masks at the start pose")
     masks = masker(first, spectrum)
-    clock.stage("SSL: whitened SRP-PHAT, sub-arrays " + "+".join(config.ssl_subarrays))
+    clock.stage(f"SSL: {LOCALISER_TITLES[config.localiser]}, sub-arrays " + "+".join(config.ssl_subarrays))
     channels = np.concatenate([np.arange(16)[SUBARRAYS[s]] for s in config.ssl_subarrays])
     mics = mic_positions(model, jnp.asarray(first.q, model.chain.body_pos.dtype))
     ssl = localise(spectrum[channels], masks[channels], mics[channels], icosphere(config.grid_subdivisions),
-                   config.alpha)
+                   config.alpha, config.localiser)
     clock.stage("turn, look for the face")
     q_before = arm.joint_angles()
     search = find_talker(model, camera, detector, ssl.azimuth_deg, q_before, environment, config.margins,
@@ -295,10 +313,10 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
                 clock.stage("record at the listening pose")
                 second = microphones.record(arm.joint_angles())
     recording = second if second is not None else first
-    clock.stage("masks and MVDR" + (" at the listening pose" if second is not None else " at the start pose"))
+    clock.stage(f"masks and {config.beamformer.upper()}" + (" at the listening pose" if second is not None else " at the start pose"))
     spectrum = stft(jnp.asarray(recording.audio))
     masks = masker(recording, spectrum) if second is not None else masks
-    enhanced, reference = mvdr_enhance(spectrum, masks, config.reference, recording.audio.shape[-1])
+    enhanced, reference = enhance(spectrum, masks, config.reference, recording.audio.shape[-1], config.beamformer)
     transcript = None
     if transcriber is not None:
         clock.stage("ASR")

@@ -115,3 +115,49 @@ def mvdr_distortion(phi_xx, phi_bb, ref, loading):
         distortion.append((e.conj() @ phi_xx[i] @ e).real)
         noise.append((w[i].conj() @ phi_bb[i] @ w[i]).real)
     return np.array(target), np.array(distortion), np.array(noise)
+
+
+def _loaded(phi_bb, loading):
+    c = phi_bb.shape[-1]
+    return phi_bb + loading * np.trace(phi_bb).real / c * np.eye(c)
+
+
+def gev_ban(phi_xx, phi_bb, ref, loading):
+    """GEV-BAN weights [F, C]: SciPy's generalised eigensolver per bin, BAN, phase of wᴴ Φ_XX u_ref set to 0."""
+    import scipy.linalg
+
+    f, c, _ = phi_xx.shape
+    w = np.zeros((f, c), complex)
+    for i in range(f):
+        metric = _loaded(phi_bb[i], loading)
+        _, vectors = scipy.linalg.eigh(phi_xx[i], metric)  # ascending; B-orthonormal
+        e = vectors[:, -1]
+        ban = np.sqrt(np.sum(np.abs(metric @ e) ** 2) / c) / (e.conj() @ metric @ e).real
+        cross = e.conj() @ phi_xx[i][:, ref]
+        w[i] = e * ban * (cross / abs(cross) if abs(cross) > 0 else 1.0)
+    return w
+
+
+def mwf(phi_xx, phi_bb, ref, loading):
+    """Multichannel Wiener filter [F, C]: argmin_w E|wᴴ y - x_ref|² = Φ_YY⁻¹ Φ_XX u_ref, per bin."""
+    f, c, _ = phi_xx.shape
+    return np.stack([np.linalg.solve(phi_xx[i] + _loaded(phi_bb[i], loading), phi_xx[i][:, ref]) for i in range(f)])
+
+
+def gevd_music(phi_xx, phi_bb, steering, loading):
+    """GEVD-MUSIC map [G] of one frame: SciPy's generalised eigenvectors per bin (B-orthonormal), the noise
+    subspace all but the largest, P = dᴴB⁻¹d / Σ_noise |dᴴ e_m|², bins weighted by sqrt(λ_max).
+    phi_* [F, C, C], steering [F, C, G]."""
+    import scipy.linalg
+
+    total, weight = 0.0, 0.0
+    for i in range(phi_xx.shape[0]):
+        metric = _loaded(phi_bb[i], loading)
+        values, vectors = scipy.linalg.eigh(phi_xx[i], metric)
+        d = steering[i]
+        whitened_power = np.real(np.sum(d.conj() * np.linalg.solve(metric, d), axis=0))
+        noise_power = np.sum(np.abs(vectors[:, :-1].conj().T @ d) ** 2, axis=0)
+        band = np.sqrt(max(values[-1], 0.0))
+        total = total + band * whitened_power / noise_power
+        weight += band
+    return total / weight

@@ -166,3 +166,104 @@ print("ok")
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
     assert result.returncode == 0 and "ok" in result.stdout, result.stderr
+
+
+# ---------------------------------------------------------------------------------------- the other beamformers
+# float32 on C = 5, F = 7 random SCMs (condition numbers up to about 1e3): solves and 40 power iterations keep
+# about 1e-4 relative accuracy; a wrong normalisation, phase or eigenvector is off by O(1).
+
+def _rank_one_plus(rng, f=7, c=5, floor=0.05):
+    d = rng.standard_normal((f, c)) + 1j * rng.standard_normal((f, c))
+    return np.einsum("fc,fd->fcd", d, d.conj()) + floor * _random_psd(rng, f, c), d
+
+
+@pytest.mark.parametrize("ref", [0, 3])
+def test_gev_ban_matches_the_scipy_loop_reference(rng, ref):
+    phi_xx, _ = _rank_one_plus(rng)
+    phi_bb = _random_psd(rng)
+    got = aj.beamformer_weights(jnp.asarray(phi_xx, jnp.complex64), jnp.asarray(phi_bb, jnp.complex64), ref, "gev")
+    want = reference.gev_ban(phi_xx, phi_bb, ref, aj.LOADING)
+    np.testing.assert_allclose(got, want, rtol=0, atol=2e-4 * np.abs(want).max())
+
+
+def test_gev_reaches_the_largest_output_snr_and_beats_the_mvdr_per_bin(rng):
+    phi_xx, phi_bb = _random_psd(rng, rank=3), _random_psd(rng)  # full-rank speech: the MVDR is not SNR-optimal
+    xx, bb = jnp.asarray(phi_xx), jnp.asarray(phi_bb)
+    per_bin = lambda w: np.real(np.einsum("fc,fcd,fd->f", w.conj(), phi_xx, w) /  # noqa: E731
+                                np.einsum("fc,fcd,fd->f", w.conj(), phi_bb, w))
+    gev, mvdr = (np.asarray(aj.beamformer_weights(xx, bb, 2, name, loading=0.0)) for name in ("gev", "mvdr"))
+    largest = np.array([scipy_eigvalsh(phi_xx[i], phi_bb[i])[-1] for i in range(len(phi_xx))])
+    np.testing.assert_allclose(per_bin(gev), largest, rtol=1e-9)
+    assert np.all(per_bin(gev) >= per_bin(mvdr) * (1 - 1e-9)) and np.any(per_bin(gev) > 1.05 * per_bin(mvdr))
+
+
+def scipy_eigvalsh(a, b):
+    import scipy.linalg
+
+    return scipy.linalg.eigh(a, b, eigvals_only=True)
+
+
+def test_gev_phase_follows_the_reference_and_the_weights_do_not_depend_on_the_level(rng):
+    phi_xx, _ = _rank_one_plus(rng)
+    phi_bb = _random_psd(rng)
+    every = np.asarray(aj.gev_weights_per_reference(jnp.asarray(phi_xx), jnp.asarray(phi_bb)))  # [R, F, C]
+    cross = np.einsum("rfc,fcr->rf", every.conj(), phi_xx)  # wᵣᴴ Φ_XX uᵣ
+    np.testing.assert_allclose(cross.imag, 0.0, atol=1e-9 * np.abs(cross).max())
+    assert np.all(cross.real > 0)
+    np.testing.assert_allclose(np.abs(every), np.abs(every[:1]).repeat(5, 0), rtol=1e-9)  # only the phase differs
+    base = aj.beamformer_weights(jnp.asarray(phi_xx, jnp.complex64), jnp.asarray(phi_bb, jnp.complex64), 1, "gev")
+    for scale in (1e-8, 1e8):
+        scaled = aj.beamformer_weights(jnp.asarray(scale * phi_xx, jnp.complex64),
+                                       jnp.asarray(scale * phi_bb, jnp.complex64), 1, "gev")
+        np.testing.assert_allclose(scaled, base, atol=1e-4 * np.abs(base).max())
+
+
+def test_mwf_matches_the_loop_reference_and_is_the_mmse_filter(rng):
+    phi_xx, phi_bb = _random_psd(rng, rank=3), _random_psd(rng)
+    for ref in (0, 4):
+        got = aj.beamformer_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), ref, "mwf")
+        np.testing.assert_allclose(got, reference.mwf(phi_xx, phi_bb, ref, aj.LOADING), atol=1e-10)
+    w = np.asarray(aj.beamformer_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 1, "mwf", loading=0.0))
+
+    def mse(v):  # E|vᴴ y - x_1|² per bin with y = x + b, speech and noise uncorrelated
+        e = v.copy()
+        e[:, 1] -= 1.0
+        return np.real(np.einsum("fc,fcd,fd->f", e.conj(), phi_xx, e) + np.einsum("fc,fcd,fd->f", v.conj(), phi_bb, v))
+
+    for _ in range(5):
+        step = 1e-3 * (rng.standard_normal(w.shape) + 1j * rng.standard_normal(w.shape))
+        assert np.all(mse(w + step) > mse(w))
+    mvdr = np.asarray(aj.beamformer_weights(jnp.asarray(phi_xx), jnp.asarray(phi_bb), 1, "mvdr", loading=0.0))
+    assert np.all(mse(w) <= mse(mvdr))
+
+
+def test_mwf_is_the_mvdr_times_the_single_channel_wiener_gain_on_rank_one_speech(rng):
+    phi_xx, _ = _rank_one_plus(rng, floor=0.0)
+    phi_bb = _random_psd(rng)
+    xx, bb = jnp.asarray(phi_xx), jnp.asarray(phi_bb)
+    mvdr, mwf = (np.asarray(aj.beamformer_weights(xx, bb, 2, name, loading=0.0)) for name in ("mvdr", "mwf"))
+    snr = np.real(np.trace(np.linalg.solve(phi_bb, phi_xx), axis1=1, axis2=2))  # λ = tr(Φ_BB⁻¹ Φ_XX)
+    np.testing.assert_allclose(mwf, mvdr * (snr / (1 + snr))[:, None], atol=1e-9 * np.abs(mvdr).max())
+
+
+@pytest.mark.parametrize("name", ["gev", "mwf"])
+def test_other_beamformers_are_finite_on_an_empty_mask_and_differentiable(rng, name):
+    phi_bb = jnp.asarray(_random_psd(rng), jnp.complex64)
+    zero = jnp.zeros_like(phi_bb)
+    w = aj.beamformer_weights(zero, phi_bb, 0, name)
+    assert np.all(np.asarray(w) == 0)
+    phi_xx = jnp.asarray(_random_psd(rng, rank=2), jnp.complex64)
+    grad = jax.grad(lambda s: aj.output_snr(aj.beamformer_weights(s.astype(phi_xx.dtype) * phi_xx, phi_bb, 0, name),
+                                            phi_xx, phi_bb))(jnp.float32(1.0))
+    assert np.isfinite(float(grad))
+
+
+def test_the_registry_names_its_beamformers_and_the_mvdr_entry_is_the_paper_s(rng):
+    phi_xx, phi_bb = jnp.asarray(_random_psd(rng)), jnp.asarray(_random_psd(rng))
+    assert tuple(aj.BEAMFORMERS) == ("mvdr", "gev", "mwf")
+    np.testing.assert_array_equal(aj.beamformer_weights(phi_xx, phi_bb, 3, "mvdr"), aj.mvdr_weights(phi_xx, phi_bb, 3))
+    for name, every in aj.BEAMFORMERS.items():
+        np.testing.assert_allclose(every(phi_xx, phi_bb, aj.LOADING)[3], aj.beamformer_weights(phi_xx, phi_bb, 3, name),
+                                   atol=1e-12)
+    with pytest.raises(ValueError, match=r"`beamformer` must be one of \('mvdr', 'gev', 'mwf'\); got 'lcmv'"):
+        aj.beamformer_weights(phi_xx, phi_bb, 3, "lcmv")

@@ -21,18 +21,19 @@ def _armear(*args, **kwargs):
                           text=True, env=env, timeout=300, **kwargs)
 
 
-def test_localize_finds_the_talker(recording, tmp_path):
+@pytest.mark.parametrize("localiser", ["whitened-srp-phat", "gevd-music"])
+def test_localize_finds_the_talker(recording, tmp_path, localiser):
     import armear_jax as aj
 
     root, audio, _ = recording
     result = _armear("localize", root / "in16.wav", "--pose", root / "pose.json", "--subarrays", "A,B",
-                     "--alpha", "0.1", "--out", tmp_path)
+                     "--alpha", "0.1", "--out", tmp_path, "--localiser", localiser)
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / "localize.json").read_text())
     error = abs((report["azimuth_deg"] - TALKER_DOA + 180) % 360 - 180)
     print(f"localize: {report['azimuth_deg']:.1f} deg, error {error:.1f} deg")
     assert error < 15.0
-    assert f"azimuth: {report['azimuth_deg']:.1f} deg" in result.stdout
+    assert f"azimuth: {report['azimuth_deg']:.1f} deg" in result.stdout and report["localiser"] == localiser
     assert len(report["frame_azimuths_deg"]) == aj.num_frames(audio.shape[1])
     np.testing.assert_allclose(report["pose"]["q_deg"], [0, 15, 180, -130, 0, 55, 90], atol=1e-6)
     assert (tmp_path / "srp_map.png").stat().st_size > 10_000
@@ -56,6 +57,23 @@ def test_enhance_improves_si_sdr_and_resamples(recording, tmp_path):
     before = float(aj.si_sdr(audio[15].astype(np.float32), speech[15].astype(np.float32)))
     after = float(aj.si_sdr(enhanced.astype(np.float32), speech[15].astype(np.float32)))
     print(f"enhance: SI-SDR mic 16 {before:.2f} dB -> MVDR {after:.2f} dB; {transcript[0]}")
+    assert after > before + 2.0
+
+
+@pytest.mark.parametrize("beamformer", ["gev", "mwf"])
+def test_enhance_with_the_other_beamformers_improves_si_sdr(recording, tmp_path, beamformer):
+    import armear_jax as aj
+
+    root, audio, speech = recording
+    out = tmp_path / "enhanced.wav"
+    result = _armear("enhance", root / "in16.wav", "--pose=0,15,180,-130,0,55,90", "--out", out,
+                     "--beamformer", beamformer)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"beamformer: {beamformer}; reference mic: 16" in result.stdout
+    enhanced, _ = sf.read(out, dtype="float32")
+    before = float(aj.si_sdr(audio[15].astype(np.float32), speech[15].astype(np.float32)))
+    after = float(aj.si_sdr(enhanced.astype(np.float32), speech[15].astype(np.float32)))
+    print(f"enhance --beamformer {beamformer}: SI-SDR mic 16 {before:.2f} dB -> {after:.2f} dB")
     assert after > before + 2.0
 
 

@@ -165,3 +165,80 @@ def test_bad_input(rng):
         aj.srp_weights(jnp.ones((4, 2)), jnp.asarray(dirs))
     with pytest.raises(ValueError, match="selects no STFT bin"):
         aj.srp_weights(jnp.asarray(mics), jnp.asarray(dirs), frequency_range=(9000.0, 9500.0))
+
+
+# ------------------------------------------------------------------------------------------------ GEVD-MUSIC
+
+def test_gevd_music_matches_the_scipy_loop_reference(rng):
+    mics, dirs = _small_geometry(rng)
+    source = rng.standard_normal((4, 9, 1)) + 1j * rng.standard_normal((4, 9, 1))  # one talker's transfer
+    speech, noise = source * random_stft(rng, c=1, f=9, t=6), 0.1 * random_stft(rng, c=4, f=9, t=6)
+    y = speech + noise
+    mask = np.abs(speech[0]) ** 2 / (np.abs(speech[0]) ** 2 + np.abs(noise[0]) ** 2)  # the IRM
+    weights = aj.srp_weights(jnp.asarray(mics), jnp.asarray(dirs), config=SMALL)
+    got = np.asarray(aj.gevd_music_map(jnp.asarray(y), jnp.asarray(mask), weights, alpha=0.3, loading=1e-3))
+    ref_xx, ref_bb = reference.online_scms(y[:, 1:], mask[1:], 0.3)
+    steering = np.asarray(weights.steering)
+    for t in range(6):
+        want = reference.gevd_music(ref_xx[t], ref_bb[t], steering, 1e-3)
+        # float64; 40 power iterations leave about (λ₂/λ₁)^40 of the second eigenvector, so the bound follows from
+        # this frame's worst eigenvalue ratio (0 at the first frame, up to 0.8 later: 1e-13 to 1e-4), while a wrong
+        # subspace, numerator or bin weight is off by more than 1e-2
+        ratios = [np.sort(np.linalg.eigvals(np.linalg.solve(b + 1e-3 * np.trace(b).real / 4 * np.eye(4), x)).real)
+                  for x, b in zip(ref_xx[t], ref_bb[t])]
+        worst = max(v[-2] / v[-1] for v in ratios)
+        np.testing.assert_allclose(got[t], want, rtol=1e-9 + 10 * worst**40)
+
+
+def test_gevd_music_finds_the_talker_beside_a_strong_directional_noise(rng):
+    grid = aj.icosphere(3, jnp.float64)
+
+    @jax.jit
+    def errors_of(spec, mask, mics, truth):
+        weights = aj.srp_weights(mics, grid)
+        maps = aj.localisation_map(spec, mask, weights, localiser="gevd-music"), aj.srp_phat_map(spec, weights)
+        return [aj.azimuth_error(aj.median_azimuth(aj.frame_azimuths(p, grid)), truth) for p in maps]
+
+    music_errors, plain_errors = [], []
+    for seed in range(6):
+        spec, mask, mics, truth = _directional_noise_trial(rng, seed)
+        music, plain = errors_of(spec, mask, mics, jnp.asarray(truth))
+        music_errors.append(float(music))
+        plain_errors.append(float(plain))
+    music_rate = float(aj.success_rate(jnp.asarray(music_errors)))
+    assert music_rate >= 5 / 6 and music_rate > float(aj.success_rate(jnp.asarray(plain_errors))), music_errors
+
+
+def test_gevd_music_does_not_depend_on_the_level_and_is_finite_on_silence(rng):
+    mics, dirs = _small_geometry(rng)
+    y = jnp.asarray(random_stft(rng, c=4, f=9, t=5))
+    mask = jnp.asarray(rng.uniform(size=(9, 5)))
+    weights = aj.srp_weights(jnp.asarray(mics), jnp.asarray(dirs), config=SMALL)
+    base = np.asarray(aj.gevd_music_map(y, mask, weights))
+    assert np.all(base >= 1.0 - 1e-9)  # one over a share <= 1 of the whitened steering's power
+    for gain in (1e-5, 1e5):
+        np.testing.assert_allclose(aj.gevd_music_map(gain * y, mask, weights), base, rtol=1e-7)
+    silent = jnp.zeros_like(y)
+    assert np.all(np.isfinite(aj.gevd_music_map(silent, mask, weights)))
+
+    def loss(positions, spec):
+        return jnp.sum(aj.gevd_music_map(spec, mask, aj.srp_weights(positions, jnp.asarray(dirs), config=SMALL)))
+
+    for spec in (y, silent):
+        grads = jax.grad(loss, argnums=(0, 1))(jnp.asarray(mics), spec)
+        assert all(np.all(np.isfinite(g)) for g in grads)
+
+
+def test_the_registry_names_its_localisers(rng):
+    mics, dirs = _small_geometry(rng)
+    y = jnp.asarray(random_stft(rng, c=4, f=9, t=4))
+    mask = jnp.asarray(rng.uniform(size=(9, 4)))
+    weights = aj.srp_weights(jnp.asarray(mics), jnp.asarray(dirs), config=SMALL)
+    assert tuple(aj.LOCALISERS) == ("whitened-srp-phat", "srp-phat", "gevd-music")
+    np.testing.assert_array_equal(aj.localisation_map(y, mask, weights, 0.2, "srp-phat"), aj.srp_phat_map(y, weights))
+    np.testing.assert_array_equal(aj.localisation_map(y, mask, weights, 0.2),
+                                  aj.whitened_srp_phat_map(y, mask, weights, 0.2))
+    with pytest.raises(ValueError, match=r"`localiser` must be one of .*got 'music'"):
+        aj.localisation_map(y, mask, weights, localiser="music")
+    with pytest.raises(ValueError, match=r"`mask` must be \[F, T\]"):
+        aj.gevd_music_map(y, jnp.ones((4, 9, 4)), weights)

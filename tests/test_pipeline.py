@@ -143,15 +143,15 @@ def test_simulated_arm_refuses_a_move_that_does_not_start_where_it_is():
 def test_enhance_and_localise_check_their_inputs():
     spectrum = jnp.zeros((4, 257, 20), jnp.complex64)
     with pytest.raises(ValueError, match=r"\[C, F, T\]"):
-        P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 19)))
+        P.enhance(spectrum, jnp.zeros((4, 257, 19)))
     with pytest.raises(ValueError, match="reference"):
-        P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), reference=7)
+        P.enhance(spectrum, jnp.zeros((4, 257, 20)), reference=7)
     with pytest.raises(ValueError, match=r"\[C, 3\]"):
         P.localise(spectrum, jnp.zeros((4, 257, 20)), jnp.zeros((3, 3)))
     with pytest.raises(ValueError, match="only a simulated recording"):
         P.oracle_masker(P.Recording(np.zeros((16, 100)), np.zeros(7)), spectrum)
     with pytest.raises(ValueError, match=r"one of \('auto', 'auto-sdr'\) or a channel index 0..3; got 'best'"):
-        P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), reference="best")
+        P.enhance(spectrum, jnp.zeros((4, 257, 20)), reference="best")
     for auto in ("auto", "auto-sdr"):  # silence: finite, a valid mic
-        out, chosen = P.mvdr_enhance(spectrum, jnp.zeros((4, 257, 20)), auto, 2400)
+        out, chosen = P.enhance(spectrum, jnp.zeros((4, 257, 20)), auto, 2400)
         assert out.shape == (2400,) and np.isfinite(out).all() and 0 <= chosen < 4

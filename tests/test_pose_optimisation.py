@@ -265,7 +265,7 @@ def test_rendered_objective_with_the_renderers_tail_seed_is_the_rendered_metric(
     rendered = R.render(world_scene, {"arm": R.ArmDevice(tuple(q))}, speech)["arm"]
     spectrum = aj.stft(jnp.asarray(rendered.mixture))
     masks = P.oracle_masker(P.Recording(rendered.mixture, np.zeros(7), rendered.speech, rendered.noise), spectrum)
-    out, _ = P.mvdr_enhance(spectrum, masks, aj.REFERENCE_MIC, speech.shape[-1])
+    out, _ = P.enhance(spectrum, masks, aj.REFERENCE_MIC, speech.shape[-1])
     want = float(aj.si_sdr(out, rendered.speech[aj.REFERENCE_MIC]))
     pose = O.pose_scene(world_scene, directivity=True)
     objective = O.rendered_objective(world_scene, pose, speech, seconds=1.0, order=2, seed=world_scene.seed)

@@ -240,6 +240,6 @@ def test_low_frequency_noise_leaves_a_float32_mvdr_that_roundoff_cannot_move():
     scores = []
     for k in range(3):
         mixture = r.mixture + (k > 0) * 1e-6 * r.mixture.std() * rng.standard_normal(r.mixture.shape)
-        out, _ = P.mvdr_enhance(aj.stft(jnp.asarray(mixture, jnp.float32)), masks, aj.REFERENCE_MIC, mixture.shape[-1])
+        out, _ = P.enhance(aj.stft(jnp.asarray(mixture, jnp.float32)), masks, aj.REFERENCE_MIC, mixture.shape[-1])
         scores.append(float(aj.si_sdr(out, r.speech[aj.REFERENCE_MIC])))
     assert np.ptp(scores) < 0.3, scores

@@ -17,6 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.beamforming import BEAMFORMERS
+from armear_jax.localisation import LOCALISERS
+
 NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
 
 
@@ -31,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the BLSTM masks (default, as deployed) or oracle IRMs (eq. 1)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
+    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
+                        help="SSL method (default: the paper's whitened SRP-PHAT)")
+    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
+                        help="enhancement filter (default: the paper's Souden MVDR)")
     parser.add_argument("--realism", choices=("lab", "ideal"), default="lab",
                         help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors; "
                              "docs/realism.md) or 'ideal' (free-field point mics)")
@@ -59,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     speech, truth = setting.speech, setting.text
     world = S.make_world(setting.talker_doa, setting.noise_doa, setting.noise, args.snr, seed=args.seed,
                          talker_distance=args.talker_distance)
-    config = P.PipelineConfig(reference=reference,
-                              environment=world.environment)
+    config = P.PipelineConfig(reference=reference, environment=world.environment, localiser=args.localiser,
+                              beamformer=args.beamformer)
     from armear_jax.room.realism import realism_preset
 
     arm, microphones, camera, model = S.simulated_backends(world, speech, config.start_q(), seed=args.seed,
@@ -97,7 +104,8 @@ def _evaluate(args, setting, world, result, truth, transcriber, masker) -> dict:
     first, second = result.first, result.second
     final = second if second is not None else first
     spectrum = aj.stft(first.audio)
-    start_mvdr, _ = P.mvdr_enhance(spectrum, masker(first, spectrum), result.reference, first.audio.shape[-1])
+    start_mvdr, _ = P.enhance(spectrum, masker(first, spectrum), result.reference, first.audio.shape[-1],
+                              args.beamformer)
     si = {"mic16_start": float(aj.si_sdr(first.audio[ref], first.speech[ref])),
           "mvdr_start": float(aj.si_sdr(start_mvdr, first.speech[result.reference])),
           "mic16_listening": None if second is None else float(aj.si_sdr(second.audio[ref], second.speech[ref])),
@@ -115,6 +123,7 @@ def _evaluate(args, setting, world, result, truth, transcriber, masker) -> dict:
     return {
         "status": result.status, "message": result.message, "seed": args.seed, "snr_db": args.snr,
         "masks": args.masks, "realism": args.realism, "noise": setting.noise, "noise_doa_deg": setting.noise_doa,
+        "methods": {"localiser": args.localiser, "beamformer": args.beamformer},
         "utterances": [u.id for u in setting.utterances],
         "doa": {"truth_deg": truth_doa, "estimate_deg": result.ssl.azimuth_deg,
                 "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))},

@@ -1,9 +1,10 @@
-"""`armear enhance`: mask-based MVDR on a user's own 16-channel recording.
+"""`armear enhance`: mask-based beamforming on a user's own 16-channel recording.
 
 The paper's enhancement (BLSTM masks per channel, full-utterance speech and noise SCMs, Souden
 MVDR with reference mic 16 or the best by estimated output SNR) of a recording made at the pose
-``--pose``; writes the single-channel output as float WAV at 16 kHz, optionally transcribed by
-Whisper base. The Souden MVDR needs no geometry: the pose is checked and reported with the output.
+``--pose``; ``--beamformer gev`` or ``mwf`` filters with GEV-BAN or the multichannel Wiener filter instead
+(`armear_jax.beamforming`). Writes the single-channel output as float WAV at 16 kHz, optionally transcribed by
+Whisper base. None of them needs geometry: the pose is checked and reported with the output.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.beamforming import BEAMFORMERS
 from armear_jax.cli._pose import (
     POSE_HELP,
     load_layout_arg,
@@ -38,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(by estimated SDR against each mic's image; measured better, "
                              "studies/reference_selection) (default: the layout's last mic, 16 as shipped)")
     parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
+    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
+                        help="mvdr (the paper's Souden MVDR), gev (GEV with blind analytic normalisation) or mwf "
+                             "(multichannel Wiener filter) (default mvdr)")
     parser.add_argument("--transcribe", action="store_true", help="transcribe the output with Whisper base")
 
 
@@ -65,10 +70,10 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(result, int):
         return result
     spectrum, masks = result
-    enhanced, chosen = P.mvdr_enhance(spectrum, masks, reference, audio.shape[-1])
+    enhanced, chosen = P.enhance(spectrum, masks, reference, audio.shape[-1], args.beamformer)
     enhanced = np.asarray(enhanced, np.float32)
     if not np.all(np.isfinite(enhanced)):
-        print(f"{PROG}: the MVDR output is not finite (degenerate spatial covariances: are some channels copies of "
+        print(f"{PROG}: the {args.beamformer.upper()} output is not finite (degenerate spatial covariances: are some channels copies of "
               "each other?); nothing written.")
         return 1
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -76,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     how = ("auto, by estimated output SNR" if reference == "auto" else "auto, by estimated SDR"
            if reference == "auto-sdr"
            else "default: the layout's last mic" if args.reference is None else "given")
-    print(f"reference mic: {chosen + 1} ({how})")
+    print(f"beamformer: {args.beamformer}; reference mic: {chosen + 1} ({how})")
     print(f"wrote {out} ({enhanced.size / aj.SAMPLE_RATE:.2f} s, float, {aj.SAMPLE_RATE} Hz)")
     if args.transcribe:
         from armear_jax.asr import Transcriber

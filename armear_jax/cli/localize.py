@@ -1,7 +1,8 @@
 """`armear localize`: the talker's azimuth in a user's own 16-channel recording.
 
 The paper's SSL (BLSTM masks, whitened SRP-PHAT on online SCMs, median azimuth over frames) on the
-chosen sub-arrays, with the mic positions of the arm at the pose the recording was made at. Prints
+chosen sub-arrays, with the mic positions of the arm at the pose the recording was made at
+(``--localiser srp-phat`` or ``gevd-music`` for another method, `armear_jax.localisation`). Prints
 the median azimuth (degrees, robot base frame: 0 = +x, counter-clockwise seen from above) and writes
 ``DIR/srp_map.png`` and ``DIR/localize.json`` (its ``"pose"`` is a pose-file object, ``{"q_deg", "q_rad",
 "given"}``: `armear_jax.arm.poses` reads it).
@@ -22,6 +23,7 @@ from armear_jax.cli._pose import (
     masks_for,
     parse_pose,
 )
+from armear_jax.localisation import LOCALISER_TITLES, LOCALISERS
 
 PROG = "armear localize"
 
@@ -30,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", type=Path, metavar="IN.wav", help="the multichannel recording (any sample rate)")
     parser.add_argument("--pose", required=True, help=POSE_HELP)
     parser.add_argument("--subarrays", default="A,B", help="sub-arrays whose mics localise, from A-D (default A,B)")
+    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
+                        help="whitened-srp-phat (the paper's), srp-phat (plain, no masks) or gevd-music "
+                             "(default whitened-srp-phat)")
     parser.add_argument("--alpha", type=float, default=0.1, help="online SCM adaptation rate in (0, 1] (default 0.1)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--layout", type=Path, default=None, help="mic layout JSON (default: the shipped layout)")
@@ -115,12 +120,13 @@ def run(args: argparse.Namespace) -> int:
         return result
     spectrum, masks = result
     mics = mic_positions(build_arm(layout), jnp.asarray(q, jnp.float32))
-    ssl = P.localise(spectrum[channels], masks[channels], mics[channels], aj.icosphere(4), float(args.alpha))
+    ssl = P.localise(spectrum[channels], masks[channels], mics[channels], aj.icosphere(4), float(args.alpha),
+                     args.localiser)
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     label = "+".join(names)
-    write_srp_map(out / "srp_map.png", ssl, f"whitened SRP-PHAT, sub-arrays {label} (max over elevation)",
+    write_srp_map(out / "srp_map.png", ssl, f"{LOCALISER_TITLES[args.localiser]}, sub-arrays {label} (max over elevation)",
                   HOP / aj.SAMPLE_RATE)
     report = {
         "input": str(args.input),
@@ -130,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         "pose": {**pose_json(q), "given": args.pose},  # the pose-file format: `armear_jax.arm.load_pose_file` reads it
         "subarrays": names,
         "mics": [int(c) + 1 for c in channels],
+        "localiser": args.localiser,
         "alpha": float(args.alpha),
         "masks": "dnn",
         "weights": None if args.weights is None else str(args.weights),
@@ -137,6 +144,6 @@ def run(args: argparse.Namespace) -> int:
     }
     (out / "localize.json").write_text(json.dumps(report, indent=2))
     print(f"azimuth: {ssl.azimuth_deg:.1f} deg (median over {len(ssl.frame_azimuths_deg)} frames, sub-arrays "
-          f"{label}, alpha {args.alpha:g})")
+          f"{label}, {args.localiser}, alpha {args.alpha:g})")
     print(f"wrote {out / 'srp_map.png'} and {out / 'localize.json'}")
     return 0

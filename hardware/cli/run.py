@@ -26,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.beamforming import BEAMFORMERS
 from armear_jax.cli._pose import parse_reference
+from armear_jax.localisation import LOCALISERS
 from hardware.cli import (
     add_connection_arguments,
     add_recorder_arguments,
@@ -48,6 +50,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the BLSTM masks (default) or oracle IRMs (simulation only: they need the clean speech)")
     parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
     parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
+    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
+                        help="SSL method (default: the paper's whitened SRP-PHAT)")
+    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
+                        help="enhancement filter (default: the paper's Souden MVDR)")
     parser.add_argument("--start-pose", default="stat_1",
                         help="the pose the pipeline records from first: a named pose, 7 comma-separated angles in "
                              "degrees or a pose file (JSON with \"q_deg\"; default stat_1)")
@@ -157,7 +163,7 @@ def _config(args, environment, reference):
 
     start = args.start_pose if args.start_pose in named_poses() else tuple(map(float, resolve_pose(args.start_pose)))
     return PipelineConfig(start_pose=start, reference=reference, speed_fraction=args.speed_fraction,
-                          environment=environment)
+                          environment=environment, localiser=args.localiser, beamformer=args.beamformer)
 
 
 def _clock():
@@ -256,7 +262,7 @@ def _run_sim(args, reference) -> int:
     with camera, detector:
         result = P.run_pipeline(arm, microphones, camera, detector, model, masker, config, transcriber, say)
     say("writing the summary, report and audio")
-    summary = _summary(result, "sim")
+    summary = _summary(result, "sim", config)
     ref, first, second = aj.REFERENCE_MIC, result.first, result.second
     final = second if second is not None else first
     truth_doa = P.talker_azimuth_deg(world.scene.talker.position)
@@ -397,7 +403,7 @@ def _run_real(args, reference) -> int:
                 return 1
             result = _pipeline(arm, microphones, camera, detector, masker, config, transcriber, say)
             say("writing the summary, report and audio")
-            summary = _summary(result, "real")
+            summary = _summary(result, "real", config)
             summary["arm"] = {"ip": args.ip, "port": args.port, "speed_fraction": args.speed_fraction}
             summary["environment"] = _environment_dict(config.environment, args.environment)
             summary["camera"] = _camera_dict(camera)
@@ -428,6 +434,7 @@ def _dry_run(args, arm, microphones, masker, transcriber, config, q_now, say, t0
     from armear_jax import pipeline as P
     from armear_jax.arm.kinematics import mic_positions
     from armear_jax.grids import icosphere
+    from armear_jax.localisation import LOCALISER_TITLES
     from armear_jax.stft import stft
     from armear_jax.synthetic import SUBARRAYS
 
@@ -436,20 +443,20 @@ def _dry_run(args, arm, microphones, masker, transcriber, config, q_now, say, t0
     spectrum = stft(jnp.asarray(first.audio))
     say("masks")
     masks = masker(first, spectrum)
-    say("SSL: whitened SRP-PHAT, sub-arrays " + "+".join(config.ssl_subarrays))
+    say(f"SSL: {LOCALISER_TITLES[config.localiser]}, sub-arrays " + "+".join(config.ssl_subarrays))
     channels = np.concatenate([np.arange(16)[SUBARRAYS[s]] for s in config.ssl_subarrays])
     mics = mic_positions(arm.model, jnp.asarray(first.q, arm.model.chain.body_pos.dtype))
     ssl = P.localise(spectrum[channels], masks[channels], mics[channels], icosphere(config.grid_subdivisions),
-                     config.alpha)
-    say("MVDR at the current pose")
-    enhanced, chosen = P.mvdr_enhance(spectrum, masks, config.reference, first.audio.shape[-1])
+                     config.alpha, config.localiser)
+    say(f"{config.beamformer.upper()} at the current pose")
+    enhanced, chosen = P.enhance(spectrum, masks, config.reference, first.audio.shape[-1], config.beamformer)
     transcript = None
     if transcriber is not None:
         say("ASR")
         transcript = transcriber.transcribe(enhanced)
     looks = _look_plan(arm.model, ssl.azimuth_deg, config)
     result = _DryRun(ssl, first, enhanced, chosen, transcript)
-    summary = _summary(result, "real")
+    summary = _summary(result, "real", config)
     summary["status"], summary["dry_run"] = "dry_run", True
     summary["message"] = "dry run: recorded and localised at the current pose; nothing was sent to the arm"
     summary["would_look"] = looks
@@ -499,11 +506,12 @@ def _takes(out: Path, microphones) -> dict:
 # ------------------------------------------------------------------------------------------ output
 
 
-def _summary(result, backend: str) -> dict:
+def _summary(result, backend: str, config) -> dict:
     search, plan, first, second = result.search, result.plan, result.first, result.second
     face = result.face
     return {
         "backend": backend, "status": result.status, "message": result.message,
+        "methods": {"localiser": config.localiser, "beamformer": config.beamformer},
         "doa": {"estimate_deg": result.ssl.azimuth_deg, "frames": len(result.ssl.frame_azimuths_deg)},
         "face": {"estimate_m": None if face is None else np.asarray(face).tolist(),
                  "looked_at_deg": [] if search is None else list(search.tried),

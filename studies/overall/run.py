@@ -84,7 +84,7 @@ class Study:
         final = result.second if result.second is not None else result.first
         unprocessed = final.audio[ref]
         spectrum = aj.stft(final.audio)
-        oracle, _ = P.mvdr_enhance(spectrum, P.oracle_masker(final, spectrum), result.reference, len(unprocessed))
+        oracle, _ = P.enhance(spectrum, P.oracle_masker(final, spectrum), result.reference, len(unprocessed))
         said = self.transcriber.transcribe(unprocessed)
         truth = P.talker_azimuth_deg(world.scene.talker.position)
         face = result.face

@@ -224,7 +224,7 @@ class Study:
                 spectrum = aj.stft(jnp.asarray(mixture))
                 for masks, masker in (("oracle", P.oracle_masker), ("dnn", self.masker)):
                     m = masker(recording, spectrum)
-                    out, _ = P.mvdr_enhance(spectrum, m, ref, mixture.shape[-1])
+                    out, _ = P.enhance(spectrum, m, ref, mixture.shape[-1])
                     row = dict(base, snr_db=snr, device=name, masks=masks, reference=ref + 1,
                                si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr,
                                proxy_sdr_db=float(proxy_sdr[name]), q_deg=q_deg.get(name, ""))
@@ -259,9 +259,9 @@ class Study:
         import armear_jax as aj
         from armear_jax import pipeline as P
 
-        outputs = [P.mvdr_enhance(spectrum, masks, r, speech.shape[-1])[0] for r in range(16)]
+        outputs = [P.enhance(spectrum, masks, r, speech.shape[-1])[0] for r in range(16)]
         scores = [float(aj.si_sdr(o, speech[r])) for r, o in enumerate(outputs)]
-        chosen = P.mvdr_enhance(spectrum, masks, "auto", speech.shape[-1])[1]
+        chosen = P.enhance(spectrum, masks, "auto", speech.shape[-1])[1]
         best = int(np.argmax(scores))
         return [(dict(base, snr_db=snr, device="optim", masks="dnn_ref_estimated", reference=chosen + 1,
                       si_sdr_db=scores[chosen], proxy_db="", proxy_sdr_db=""), outputs[chosen]),

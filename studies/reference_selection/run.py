@@ -80,7 +80,7 @@ def run(out: Path, poses: Path = POSES, limit: int | None = None, realism: str =
             mixture = image.speech + noise
             spectrum = aj.stft(jnp.asarray(mixture))
             masks = study.masker(P.Recording(mixture, np.zeros(7), image.speech, noise), spectrum)
-            scores = [float(aj.si_sdr(P.mvdr_enhance(spectrum, masks, r, mixture.shape[-1])[0], image.speech[r]))
+            scores = [float(aj.si_sdr(P.enhance(spectrum, masks, r, mixture.shape[-1])[0], image.speech[r]))
                       for r in range(mixture.shape[0])]
             pick_snr, pick_sdr = (int(v) for v in picks(spectrum, masks))
             rows.append(dict(geometry=g.name, snr_db=snr, distance=g.distance, noise=g.noise,
