@@ -42,6 +42,38 @@ def results_dir(study_dir: Path, grid: str, realism: str) -> Path:
     return Path(study_dir) / "results" / (grid if realism == "ideal" else f"{grid}-{realism.replace('+', '-plus-')}")
 
 
+METHODS = "methods.json"  # the algorithms a results folder ran with, where not the paper's
+
+
+def method_suffix(name: str, default: str) -> str:
+    """``""`` for the paper's method, else ``"-NAME"``: results of another beamformer or localiser get their own
+    folder (``quick-lab-gev``)."""
+    return "" if name == default else f"-{name}"
+
+
+def claim_methods(out: Path, methods: dict, defaults: dict) -> None:
+    """Check (or write, atomically) `out`/methods.json, e.g. ``{"beamformer": "gev"}``: a folder holding results
+    of other methods raises ValueError instead of being resumed with a mix. A folder with results and no file
+    holds the paper's methods, `defaults`."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker = out / METHODS
+    fresh = not marker.exists() and not any(out.glob("*.csv"))
+    found = methods_of(out, defaults)
+    if not fresh and found != methods:
+        raise ValueError(f"{out} holds results made with {found}; asked for {methods}. Use another --out.")
+    if not marker.exists():
+        tmp = marker.with_suffix(".tmp")
+        tmp.write_text(json.dumps(methods, indent=2))
+        os.replace(tmp, marker)
+
+
+def methods_of(folder, defaults: dict) -> dict:
+    """The methods recorded in `folder` (`claim_methods`), `defaults` for what it does not record."""
+    marker = Path(folder) / METHODS
+    return defaults | (json.loads(marker.read_text()) if marker.exists() else {})
+
+
 def claim(out: Path, realism: str):
     """The `Realism` of preset `realism`, after checking (or writing, atomically) `out`/realism.json: a folder
     started under another preset or other parameters raises ValueError instead of being resumed."""

@@ -377,3 +377,28 @@ def test_realism_claim_refuses_a_folder_of_the_other_preset(tmp_path):
         with pytest.raises(ValueError, match="realism 'lab'"):
             start()
     assert not (tmp_path / "results.csv").exists()
+
+
+def test_methods_claim_keeps_each_beamformer_and_localiser_in_its_own_folder(tmp_path):
+    from studies import _realism
+    from studies.enhancement import run as enhancement
+    from studies.ssl import run as ssl
+
+    assert _realism.method_suffix("mvdr", "mvdr") == "" and _realism.method_suffix("gev", "mvdr") == "-gev"
+    fresh = tmp_path / "gev"
+    _realism.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})
+    (fresh / "results.csv").write_text("x\n")
+    _realism.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})  # the same methods resume
+    with pytest.raises(ValueError, match=r"made with \{'beamformer': 'gev'\}; asked for \{'beamformer': 'mwf'\}"):
+        _realism.claim_methods(fresh, {"beamformer": "mwf"}, {"beamformer": "mvdr"})
+    old = tmp_path / "paper_methods"  # results from before the marker existed are the paper's
+    _realism.claim(old, "lab")
+    (old / "results.csv").write_text("x\n")
+    with pytest.raises(ValueError, match="made with {'localiser': 'whitened-srp-phat'}"):
+        _realism.claim_methods(old, {"localiser": "gevd-music"}, {"localiser": "whitened-srp-phat"})
+    assert _realism.methods_of(old, {"localiser": "whitened-srp-phat"}) == {"localiser": "whitened-srp-phat"}
+    # both studies claim before any work
+    with pytest.raises(ValueError, match="asked for {'beamformer': 'gev'}"):
+        enhancement.run("quick", old, realism="lab", beamformer="gev")
+    with pytest.raises(ValueError, match="asked for {'localiser': 'gevd-music'}"):
+        ssl.run("quick", old, realism="lab", localiser="gevd-music")

@@ -1,5 +1,5 @@
 """python -m studies.enhancement --grid quick|paper [--realism lab|ideal|ideal+EFFECT] [--snrs -5,0] [--out DIR]
-[--no-asr] [--batch 2] [--limit N]
+[--no-asr] [--batch 2] [--limit N] [--beamformer mvdr|gev|mwf]
 
 Runs (or resumes) the enhancement experiment, then writes summary.md and its plots."""
 
@@ -7,6 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
+from armear_jax.beamforming import BEAMFORMERS
 from studies import _realism
 from studies.enhancement.run import GRIDS, run
 from studies.enhancement.summary import summarise
@@ -25,10 +26,13 @@ def main() -> None:
     parser.add_argument("--limit", type=int, default=None, help="only the first N groups")
     parser.add_argument("--snrs", type=lambda t: tuple(float(v) for v in t.split(",")), default=None,
                         help="only these SNRs of the grid, e.g. -5,0 (default: all)")
+    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
+                        help="the filter (default: the paper's MVDR); others get their own folder, GRID-lab-NAME")
     args = parser.parse_args()
-    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    out = args.out or Path(str(_realism.results_dir(Path(__file__).parent, args.grid, args.realism))
+                           + _realism.method_suffix(args.beamformer, "mvdr"))
     path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit, realism=args.realism,
-               snrs=args.snrs)
+               snrs=args.snrs, beamformer=args.beamformer)
     print(summarise(path, out))
 
 

@@ -193,11 +193,13 @@ class Enhancer:
     the estimated output SNR picks (`select_reference`, 0-based) ``[B]``.
     """
 
-    def __init__(self, weights=None):
+    def __init__(self, weights=None, beamformer: str = "mvdr"):
         import jax
 
         import armear_jax as aj
         from armear_jax import mask_net
+
+        every_reference_weights = aj.BEAMFORMERS[beamformer]
 
         config, variables = mask_net.load_mask_net(weights, backend="scan")  # as studies.ssl.run.SCAN_ONLY says
 
@@ -210,7 +212,7 @@ class Enhancer:
             out = {}
             for name, m in masks.items():
                 phi_xx, phi_bb = aj.masked_scms(spectrum, m)
-                weights = aj.mvdr_weights_per_reference(phi_xx, phi_bb)[picked]  # [R', F, C]
+                weights = every_reference_weights(phi_xx, phi_bb, aj.LOADING)[picked]  # [R', F, C]
                 apply = jax.vmap(aj.apply_weights, (0, None))
                 signals = aj.istft(apply(weights, spectrum), n)  # [R', N]
                 filtered = aj.istft(apply(weights, speech_spectrum), n)
@@ -274,9 +276,9 @@ def _si_sdr(estimate: np.ndarray, reference: np.ndarray) -> float:
 class Study:
     """The renders, the enhancer and (optionally) Whisper, built once per run."""
 
-    def __init__(self, asr: bool, segments=(0, 1, 2, 3), batch: int = 20, realism=None):
+    def __init__(self, asr: bool, segments=(0, 1, 2, 3), batch: int = 20, realism=None, beamformer: str = "mvdr"):
         self.renderer = Renderer(segments, realism)
-        self.enhancer = Enhancer()
+        self.enhancer = Enhancer(beamformer=beamformer)
         self.batch = batch
         self.transcriber = None
         if asr:
@@ -386,18 +388,20 @@ def run_groups(todo: list[Group], done, work) -> None:
 
 
 def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | None = None,
-        realism: str = "lab", snrs=None) -> Path:
-    """Run (or resume) `grid` under the `realism` preset (only its `snrs`, if given), writing
-    ``out/results.csv``; returns its path."""
-    from studies._realism import claim
+        realism: str = "lab", snrs=None, beamformer: str = "mvdr") -> Path:
+    """Run (or resume) `grid` under the `realism` preset (only its `snrs`, if given) with the named
+    `beamformer` (`armear_jax.BEAMFORMERS`; the paper's MVDR by default), writing ``out/results.csv``; returns
+    its path."""
+    from studies._realism import claim, claim_methods
     from studies._store import ResultStore
 
     preset = claim(out, realism)
+    claim_methods(out, {"beamformer": beamformer}, {"beamformer": "mvdr"})
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     todo = groups(grid)[:limit]
     if snrs is not None:
         todo = [dataclasses.replace(g, snrs=tuple(s for s in g.snrs if s in snrs)) for g in todo]
     study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
-                  realism=preset)
+                  realism=preset, beamformer=beamformer)
     run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))
     return store.path

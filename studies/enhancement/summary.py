@@ -249,6 +249,13 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
+def _beamformer(path) -> str:
+    from studies._realism import methods_of
+
+    name = methods_of(Path(path).parent, {"beamformer": "mvdr"})["beamformer"]
+    return name.upper() + (" (the paper's)" if name == "mvdr" else "")
+
+
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
     """Write ``summary.md`` and the plot into `out`; return the Markdown. When the code the results depend on
     changed after the commit that made them (`studies.provenance`) it starts with a "**Stale:**" line and the
@@ -261,7 +268,7 @@ def summarise(path, out: Path, allow_stale: bool = False) -> str:
     mixtures = len({tuple(r[k] for k in ("speech_doa", "segment", "noise_doa", "noise", "snr_db")) for r in rows})
     text = "\n\n".join([part for part in [
         provenance.stale_header(reason),
-        f"# Enhancement: {mixtures} mixtures x 6 devices ({len(rows)} rows)",
+        f"# Enhancement: {mixtures} mixtures x 6 devices ({len(rows)} rows), beamformer {_beamformer(path)}",
         "Each cell: ours [95 % bootstrap interval over the cell's mixtures] (the paper's). SI-SDR in dB against "
         "the speech image at mic 16 (duration-weighted):",
         table(rows, "si_sdr", cells),

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from studies import _realism
+from armear_jax.localisation import LOCALISERS
 from studies.ssl.run import GRIDS, run
 from studies.ssl.summary import summarise
 
@@ -21,9 +22,14 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=16, help="mixtures per jitted call (GPU: 64-256)")
     parser.add_argument("--snrs", type=lambda t: tuple(float(v) for v in t.split(",")), default=None,
                         help="only these SNRs of the grid, e.g. -5,0 (default: all)")
+    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
+                        help="the masked localiser (default: the paper's whitened SRP-PHAT); others get their own "
+                             "folder, GRID-lab-NAME")
     args = parser.parse_args()
-    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
-    print(summarise(run(args.grid, out, args.batch, realism=args.realism, snrs=args.snrs), out))
+    out = args.out or Path(str(_realism.results_dir(Path(__file__).parent, args.grid, args.realism))
+                           + _realism.method_suffix(args.localiser, "whitened-srp-phat"))
+    print(summarise(run(args.grid, out, args.batch, realism=args.realism, snrs=args.snrs, localiser=args.localiser),
+                    out))
 
 
 if __name__ == "__main__":

@@ -116,7 +116,7 @@ class Images:
 class Localiser:
     """Batched SSL on sub-arrays A+B: whitened (masks) and plain SRP-PHAT medians, pyroomacoustics' SRP."""
 
-    def __init__(self, mics, masker):
+    def __init__(self, mics, masker, localiser: str = "whitened-srp-phat"):
         import jax
         import jax.numpy as jnp
 
@@ -126,7 +126,7 @@ class Localiser:
         self.weights = aj.srp_weights(mics[:8], self.grid)
         self.masker = masker
         def one(spectrum, masks, weights, grid):  # steering as arguments, not constants XLA would fold
-            whitened = aj.whitened_srp_phat_map(spectrum, aj.pool_masks(masks), weights, 0.1)
+            whitened = aj.localisation_map(spectrum, aj.pool_masks(masks), weights, 0.1, localiser)
             plain = aj.srp_phat_map(spectrum, weights)
             return (aj.median_azimuth(aj.frame_azimuths(whitened, grid)),
                     aj.median_azimuth(aj.frame_azimuths(plain, grid)))
@@ -195,23 +195,26 @@ def cases(grid: str, snrs=None):
                     yield s, d, kind, snr
 
 
-def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None) -> Path:
+def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None,
+        localiser: str = "whitened-srp-phat") -> Path:
     """Run (or resume) the grid under the `realism` preset (only its `snrs`, if given); one CSV row per mixture
-    and mask kind."""
+    and mask kind. The masked method is the named `localiser` (`armear_jax.LOCALISERS`; the paper's whitened
+    SRP-PHAT by default): its estimates fill the ``whitened_*`` columns, and ``methods.json`` names it."""
     import jax
     from functools import partial
 
     from armear_jax import mask_net
     from armear_jax.room.scenes import noise_gain
-    from studies._realism import claim
+    from studies._realism import claim, claim_methods
     from studies._store import ResultStore
 
     preset = claim(out, realism)
+    claim_methods(out, {"localiser": localiser}, {"localiser": "whitened-srp-phat"})
     store = ResultStore(out / "results.csv", FIELDS, key_size=5)
     images = Images(realism=preset)
     config, variables = mask_net.load_mask_net(backend="scan")  # see SCAN_ONLY
     predict = jax.jit(partial(mask_net.predict_masks, config))
-    localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
+    localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum), localiser)
     every = GRIDS[grid]["pra_every"]
     rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
     todo = [(c, m) for c in cases(grid, snrs) for m in masks if not store.done(*c, m)]

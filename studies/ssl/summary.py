@@ -124,6 +124,15 @@ def claims(rows, stale: str | None = None) -> list[str]:
     return out
 
 
+def _localiser(path) -> str:
+    from armear_jax.localisation import LOCALISER_TITLES
+    from studies._realism import methods_of
+
+    name = methods_of(Path(path).parent, {"localiser": "whitened-srp-phat"})["localiser"]
+    return LOCALISER_TITLES[name] + (" (the paper's)" if name == "whitened-srp-phat" else
+                                     " (in the tables' \"ours\" and \"whitened\" columns)")
+
+
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
     """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
     the code the results depend on changed after the commit that made them (`studies.provenance`), and the
@@ -135,6 +144,8 @@ def summarise(path, out: Path, allow_stale: bool = False) -> str:
     stale = provenance.stale_header(reason)
     head = stale + "\n\n" if stale else ""
     text = f"""{head}## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
+
+Masked localiser: {_localiser(path)}.
 
 Each cell: ours [95 % Wilson interval over the cell's mixtures]; the paper's beside.
 
