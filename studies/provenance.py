@@ -3,7 +3,8 @@
 A results folder records the commit that started it: ``provenance.json`` (a ``"commit"`` key; preferred) or
 the ``realism.json`` marker `studies._realism` writes. `staleness` asks git whether any commit after that one
 touched the study's code (`STUDY_CODE`); the summaries print the reason at the top and leave the claim checks
-unchecked while it holds.
+unchecked while it holds. A folder whose first rows `studies.reproduce` re-ran exactly at a later commit
+(``reproduced.json``) counts from that commit instead.
 """
 
 from __future__ import annotations
@@ -79,6 +80,8 @@ def staleness(folder, study: str, root=None) -> str | None:
             return f"commit unknown: {commit!r} is not a commit hash"
         if _git(root, "cat-file", "-e", f"{base}^{{commit}}").returncode != 0:
             return f"commit unknown: {commit} is not in this repository"
+        reproduced = _reproduced_commit(folder, base, root)
+        base = reproduced or base
         found = _git(root, "log", "-1", "--format=%h%x09%cs", f"{base}..HEAD", "--", *paths)
     except (OSError, subprocess.SubprocessError):
         return None
@@ -88,7 +91,22 @@ def staleness(folder, study: str, root=None) -> str | None:
     if not line:
         return None
     later, _, date = line.partition("\t")
-    return f"made at {commit}, before {later} ({date}) changed {_paths(paths)}"
+    again = f" (reproduced at {reproduced})" if reproduced else ""
+    return f"made at {commit}{again}, before {later} ({date}) changed {_paths(paths)}"
+
+
+def _reproduced_commit(folder, base: str, root: Path) -> str | None:
+    """The commit in `folder`/reproduced.json (`studies.reproduce`) when it is in this repository and descends
+    from `base`, the commit that made the results; else None."""
+    try:
+        commit = str(json.loads((Path(folder) / "reproduced.json").read_text()).get("commit", "")).strip()
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not re.fullmatch(r"[0-9a-fA-F]{4,40}", commit):
+        return None
+    if _git(root, "merge-base", "--is-ancestor", base, commit).returncode != 0:
+        return None
+    return commit
 
 
 def stale_header(reason: str | None) -> str:

@@ -225,6 +225,40 @@ def test_staleness_follows_the_study_code_in_a_git_repo(repo):
     assert provenance.staleness(folder, "ssl", root=repo) is None
 
 
+def test_a_reproduction_moves_the_staleness_base_forward_but_only_along_history(repo):
+    """Kills: reproduced.json ignored, a reproduction at a commit that does not descend from the results' commit
+    (another branch, an older one) accepted, the reason not naming the reproduction."""
+    made = _commit_file(repo, "studies/ssl/run.py", "run = 1\n")
+    folder = repo / "results"
+    folder.mkdir()
+    (folder / "provenance.json").write_text(json.dumps({"commit": made}))
+    refactor = _commit_file(repo, "armear_jax/a.py", "x = 2  # same numbers\n")
+    assert provenance.staleness(folder, "ssl", root=repo) is not None
+    (folder / "reproduced.json").write_text(json.dumps({"commit": refactor, "rows": 3, "identical": True}))
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+    changed = _commit_file(repo, "armear_jax/a.py", "x = 3\n")
+    reason = provenance.staleness(folder, "ssl", root=repo)
+    assert reason.startswith(f"made at {made} (reproduced at {refactor}), before {changed}")
+    older = _git(repo, "rev-list", "--max-parents=0", "HEAD")[:7]  # before the results were made
+    (folder / "reproduced.json").write_text(json.dumps({"commit": older}))
+    assert "reproduced" not in provenance.staleness(folder, "ssl", root=repo)
+
+
+def test_reproduce_compares_every_field_but_the_wall_clock(tmp_path):
+    from studies import reproduce
+
+    header = "k1,k2,value,seconds_run\n"
+    (tmp_path / "a.csv").write_text(header + "1,x,0.5,10\n2,y,0.25,11\n")
+    (tmp_path / "b.csv").write_text(header + "1,x,0.5,99\n")
+    assert reproduce.compare(tmp_path / "a.csv", tmp_path / "b.csv", 2) == (1, [])
+    (tmp_path / "c.csv").write_text(header + "1,x,0.50000001,10\n3,z,1,1\n")
+    rows, differences = reproduce.compare(tmp_path / "a.csv", tmp_path / "c.csv", 2)
+    assert rows == 2 and differences == ["('1', 'x') value: folder '0.5', now '0.50000001'", "('3', 'z'): not in the folder"]
+    assert reproduce.study_of(tmp_path / "studies" / "ssl" / "results" / "quick-lab") == "ssl"
+    with pytest.raises(ValueError, match="not a results folder"):
+        reproduce.study_of(tmp_path)
+
+
 def test_staleness_unknown_commit_and_no_git(repo, tmp_path, monkeypatch):
     """Kills: an unmarked folder taken as current, an unknown commit taken as current (git's error swallowed
     as "no changes"), an exception when git is missing or the root is not a repository."""

@@ -196,9 +196,9 @@ def cases(grid: str, snrs=None):
 
 
 def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None,
-        localiser: str = "whitened-srp-phat") -> Path:
+        localiser: str = "whitened-srp-phat", limit: int | None = None) -> Path:
     """Run (or resume) the grid under the `realism` preset (only its `snrs`, if given); one CSV row per mixture
-    and mask kind. The masked method is the named `localiser` (`armear_jax.LOCALISERS`; the paper's whitened
+    and mask kind; `limit`: only the first mixtures. The masked method is the named `localiser` (`armear_jax.LOCALISERS`; the paper's whitened
     SRP-PHAT by default): its estimates fill the ``whitened_*`` columns, and ``methods.json`` names it."""
     import jax
     from functools import partial
@@ -217,7 +217,7 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism:
     localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum), localiser)
     every = GRIDS[grid]["pra_every"]
     rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
-    todo = [(c, m) for c in cases(grid, snrs) for m in masks if not store.done(*c, m)]
+    todo = [(c, m) for c in list(cases(grid, snrs))[:limit] for m in masks if not store.done(*c, m)]
     total, start = len(todo), time.perf_counter()
     print(f"{total} mixtures x masks to do ({len(list(cases(grid, snrs))) * len(masks) - total} done earlier)",
           flush=True)

@@ -1,0 +1,126 @@
+"""python -m studies.reproduce FOLDER [--limit 1]
+
+Does a results folder still stand for the code at HEAD? This re-runs the folder's first `--limit` groups (the
+enhancement and min-WER studies), runs (overall) or mixtures (SSL) at this checkout into a scratch folder, with
+the folder's grid, realism and methods, and compares every field of those rows with the folder's own, the
+wall-clock field ``seconds_run`` aside. When every field is equal it records the commit in
+``FOLDER/reproduced.json``; `studies.provenance.staleness` then counts later changes from that commit, so a
+refactor that leaves the numbers alone does not turn a finished grid stale. When a field differs it prints the
+first differences and records nothing: the folder stays stale until it is re-run. The study code must be
+committed (a reproduction at uncommitted code would certify nothing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from studies import provenance
+
+REPRODUCED = "reproduced.json"
+WALL_CLOCK = {"seconds_run"}  # measured time, not a result
+KEYS = {"enhancement": 7, "min_wer": 8, "overall": 6, "ssl": 5}
+
+
+def study_of(folder: Path) -> str:
+    """``studies/<study>/results/<name>`` -> ``<study>``; ValueError for a folder elsewhere."""
+    parts = Path(folder).resolve().parts
+    if len(parts) >= 3 and parts[-2] == "results" and parts[-3] in KEYS:
+        return parts[-3]
+    raise ValueError(f"{folder} is not a results folder of a study ({', '.join(KEYS)}): expected "
+                     "studies/<study>/results/<name>.")
+
+
+def _grid(folder: Path) -> str:
+    argv = json.loads((folder / "provenance.json").read_text()).get("argv", [])
+    if "--grid" in argv:
+        return argv[argv.index("--grid") + 1]
+    return folder.name.split("-")[0]
+
+
+def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
+    from studies._realism import methods_of
+
+    realism = json.loads((folder / "realism.json").read_text())["preset"]
+    grid = _grid(folder)
+    if study == "enhancement":
+        from studies.enhancement.run import run
+
+        beamformer = methods_of(folder, {"beamformer": "mvdr"})["beamformer"]
+        return run(grid, scratch, limit=limit, realism=realism, beamformer=beamformer, batch=2)
+    if study == "ssl":
+        from studies.ssl.run import run
+
+        localiser = methods_of(folder, {"localiser": "whitened-srp-phat"})["localiser"]
+        return run(grid, scratch, realism=realism, localiser=localiser, limit=limit)
+    if study == "min_wer":
+        from studies.min_wer.run import run
+
+        return run(grid, scratch, limit=limit, realism=realism)
+    from studies.overall.run import run
+
+    return run(grid, scratch, limit=limit, realism=realism)
+
+
+def _rows(path: Path, key_size: int) -> dict[tuple, dict]:
+    with open(path, newline="") as f:
+        return {tuple(list(row.values())[:key_size]): row for row in csv.DictReader(f)}
+
+
+def compare(original: Path, rerun: Path, key_size: int) -> tuple[int, list[str]]:
+    """(rows compared, differences as text): every rerun row must be in `original` with equal fields."""
+    ours, theirs = _rows(original, key_size), _rows(rerun, key_size)
+    differences = []
+    for key, row in theirs.items():
+        if key not in ours:
+            differences.append(f"{key}: not in the folder")
+            continue
+        for field, value in row.items():
+            if field not in WALL_CLOCK and ours[key].get(field) != value:
+                differences.append(f"{key} {field}: folder {ours[key].get(field)!r}, now {value!r}")
+    return len(theirs), differences
+
+
+def record(folder: Path, commit: str, rows: int) -> None:
+    path = folder / REPRODUCED
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"commit": commit, "rows": rows, "identical": True}, indent=2))
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m studies.reproduce", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("folder", type=Path)
+    parser.add_argument("--limit", type=int, default=1, help="groups, runs or mixtures to re-run (default 1)")
+    args = parser.parse_args(argv)
+    folder = args.folder
+    try:
+        study = study_of(folder)
+    except ValueError as error:
+        print(f"studies.reproduce: {error}")
+        return 2
+    dirty = provenance._git(provenance.ROOT, "status", "--porcelain", "--", *provenance.STUDY_CODE[study]).stdout
+    if dirty.strip():
+        print(f"studies.reproduce: the {study} study's code has uncommitted changes; commit them first:\n{dirty}")
+        return 2
+    commit = provenance._git(provenance.ROOT, "rev-parse", "--short", "HEAD").stdout.strip()
+    with tempfile.TemporaryDirectory() as scratch:
+        rerun = _rerun(study, folder, Path(scratch), args.limit)
+        rows, differences = compare(folder / "results.csv", rerun, KEYS[study])
+    if differences or rows == 0:
+        print(f"{folder}: NOT reproduced at {commit} ({len(differences)} differences in {rows} rows):")
+        print("\n".join(differences[:20]))
+        return 1
+    record(folder, commit, rows)
+    print(f"{folder}: {rows} rows reproduced exactly at {commit}; wrote {folder / REPRODUCED}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
