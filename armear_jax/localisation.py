@@ -226,7 +226,7 @@ def gevd_music_map(
     weights: SrpWeights,
     alpha: float = 0.1,
     loading: float = 1e-3,
-    frames_per_step: int = 8,
+    frames_per_step: int = 32,
 ) -> jax.Array:
     """GEVD-MUSIC on the online SCMs, one talker: ``[C, F, T], [F, T] -> [T, G]``.
 
@@ -243,8 +243,9 @@ def gevd_music_map(
     does: ``P(t, θ) = Σ_f sqrt(λ₁(t, f)) P(t, f, θ) / Σ_f sqrt(λ₁(t, f))``. Only the principal eigenvector is
     needed, by power iteration (`principal_generalised_eigenvector`). Φ̂_BB is loaded by `loading` relative to
     its mean eigenvalue; the denominator is floored at `MUSIC_FLOOR` of ``dᴴ Φ̂_BB^-1 d``, so the map is finite
-    and, like every term above, independent of the recording's level. Frames go `frames_per_step` at a time
-    (memory ``~ frames_per_step F' C G``).
+    and, like every term above, independent of the recording's level. ``dᴴ Φ̂_BB^-1 d`` is a quadratic form
+    over the mic pairs with the frame-independent pair steering of `srp_map` (cost ``F' C² G / 2`` per frame).
+    Frames go `frames_per_step` at a time (memory ``~ frames_per_step F' C² G / 2``).
 
     Args:
       stft: ``[C, F, T]`` complex STFT; mask: ``[F, T]`` pooled speech mask; weights: `SrpWeights` for these C
@@ -252,12 +253,19 @@ def gevd_music_map(
     """
     phi_xx, phi_bb = _online_scms(stft, mask, weights, alpha)  # [T, F', C, C]
     steering = weights.steering  # [F', C, G]
+    c = stft.shape[0]
+    u, v = mic_pairs(c)
+    pair_weights = jnp.conj(steering[:, u, :]) * steering[:, v, :]  # [F', P, G], as in `srp_map`
+    power = abs_sq(steering)  # [F', C, G]
 
     def frame(scms):
         speech, noise = scms
         noise = diagonal_load(noise, loading)
         principal, eigenvalue = principal_generalised_eigenvector(speech, noise)  # [F', C], [F']
-        total = jnp.real(jnp.sum(jnp.conj(steering) * solve_hermitian_pd(noise, steering), axis=1))  # [F', G]
+        inverse = solve_hermitian_pd(noise, jnp.broadcast_to(jnp.eye(c, dtype=noise.dtype), noise.shape))
+        # dᴴ Q d for Hermitian Q = Φ̂_BB^-1: the diagonal terms and both orders of each pair u < v in one
+        total = (jnp.einsum("fc,fcg->fg", jnp.real(jnp.diagonal(inverse, axis1=1, axis2=2)), power)
+                 + 2.0 * jnp.real(jnp.einsum("fp,fpg->fg", inverse[:, u, v], pair_weights)))  # [F', G]
         signal = abs_sq(jnp.einsum("fc,fcg->fg", jnp.conj(principal), steering))
         pseudo = total / jnp.maximum(total - signal, MUSIC_FLOOR * total)
         band = safe_sqrt(jnp.maximum(eigenvalue, 0.0))  # [F']
