@@ -1,6 +1,7 @@
 """Benchmark the core array processing against its peers in one run.
 
-    python -m benchmarks.bench_core            # CPU table: SRP-PHAT vs pyroomacoustics, MVDR vs NumPy
+    python -m benchmarks.bench_core            # CPU table: SRP-PHAT vs pyroomacoustics, MVDR vs NumPy, GEV, MWF
+                                               # and GEVD-MUSIC vs their SciPy loops
     python -m benchmarks.bench_core --batch 256  # adds mixtures/s for a vmapped batch (run on the GPU machine)
 
 Compile time is excluded from the timed figures and reported separately. Each figure is
@@ -237,6 +238,51 @@ def bench_batch(mics, mixture, masks, batch: int) -> dict:
     return row
 
 
+def bench_registries(mics, mixture, masks, repeats: int) -> list[dict]:
+    """GEV-BAN and MWF weights (16 ch, 257 bins) and the GEVD-MUSIC map (A+B, 2,562 directions) against the
+    SciPy/NumPy loops of tests/reference.py (GEV: `scipy.linalg.eigh` per bin, as pb_bss computes it)."""
+    import jax
+    import jax.numpy as jnp
+
+    import armear_jax as aj
+    from tests import reference
+
+    spec = aj.stft(mixture)
+    phi_xx, phi_bb = aj.masked_scms(spec, masks)
+    phi_np = (np.asarray(phi_xx, complex), np.asarray(phi_bb, complex))
+    rows = []
+    for name, loop in (("gev", reference.gev_ban), ("mwf", reference.mwf)):
+        weights_fn = jax.jit(lambda xx, bb, name=name: aj.beamformer_weights(xx, bb, 15, name))
+        compile_s, t_ours = timed(lambda: weights_fn(phi_xx, phi_bb), repeats)
+        _, t_loop = timed(lambda loop=loop: loop(*phi_np, 15, aj.LOADING), max(1, repeats // 2))
+        rows.append({"task": f"{name.upper()} weights from the SCMs (257 bins, 16 ch)", "loop_reference_s": t_loop,
+                     "ours_s": t_ours, "ratio_vs_loop": t_loop / t_ours, "compile_s": compile_s})
+        print(f"  {rows[-1]['task']}: loop {t_loop * 1e3:.1f} ms, ours {t_ours * 1e3:.2f} ms "
+              f"({t_loop / t_ours:.1f}x)", flush=True)
+    grid = aj.icosphere(4)
+    weights = aj.srp_weights(mics[:8], grid)
+    pooled = aj.pool_masks(masks[:8])
+    music = jax.jit(aj.gevd_music_map)
+    compile_s, t_ours = timed(lambda: music(spec[:8], pooled, weights), max(1, repeats // 2))
+    lo, hi = weights.bins
+    online = [np.asarray(a, complex) for a in aj.online_scms(spec[:8, lo:hi], pooled[lo:hi], 0.1)]
+    steering = np.asarray(weights.steering, complex)
+    sample = 4  # frames of the loop, scaled to T
+
+    def loop_frames():
+        for t in range(sample):
+            reference.gevd_music(online[0][t], online[1][t], steering, 1e-3)
+
+    _, t_loop = timed(loop_frames, 1)
+    t_loop = t_loop * spec.shape[-1] / sample
+    rows.append({"task": f"GEVD-MUSIC map [T, G], A+B, 2,562 directions, {spec.shape[-1]} frames",
+                 "loop_reference_s": t_loop, "ours_s": t_ours, "ratio_vs_loop": t_loop / t_ours,
+                 "compile_s": compile_s})
+    print(f"  {rows[-1]['task']}: loop {t_loop:.1f} s ({sample} frames measured), ours {t_ours * 1e3:.0f} ms "
+          f"({t_loop / t_ours:.0f}x)", flush=True)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
@@ -247,10 +293,11 @@ def main() -> None:
     info = machine()
     print(f"machine: {info}", flush=True)
     mics, mixture, masks = scene()
-    results = {"machine": info, "srp": [], "mvdr": None, "batch": None}
+    results = {"machine": info, "srp": [], "mvdr": None, "registries": [], "batch": None}
     if not args.skip_srp:
         results["srp"] = bench_srp(mics, mixture, masks, args.repeats)
     results["mvdr"] = bench_mvdr(mixture, masks, args.repeats)
+    results["registries"] = bench_registries(mics, mixture, masks, args.repeats)
     if args.batch:
         results["batch"] = bench_batch(mics, mixture, masks, args.batch)
     print()
@@ -280,6 +327,9 @@ def main() -> None:
     print("| the two SCMs alone (per-bin Gram of [257, 16, T], twice) vs NumPy's batched complex matmul (BLAS) | "
           f"{r['numpy_scms_s'] * 1e3:.1f} ms | {r['ours_scms_s'] * 1e3:.2f} ms | "
           f"**{r['numpy_scms_s'] / r['ours_scms_s']:.1f}x** | | |")
+    for r in results["registries"]:
+        print(f"| {r['task']} vs the loop reference of tests/reference.py | {r['loop_reference_s'] * 1e3:.1f} ms | "
+              f"{r['ours_s'] * 1e3:.2f} ms | **{r['ratio_vs_loop']:.1f}x** | {r['compile_s']:.1f} s | |")
     if results["batch"]:
         b = results["batch"]
         print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "

@@ -116,3 +116,24 @@ def test_solve_hermitian_pd_gradient_matches_finite_differences(rng):
           for e in np.eye(2) * 1e-6]
     np.testing.assert_allclose(grad, fd, rtol=1e-6)
     assert np.all(np.abs(grad) > 1e-3)
+
+
+def test_principal_generalised_eigenvector_matches_scipy_and_is_level_free(rng):
+    import scipy.linalg
+
+    x = rng.standard_normal((30, 6, 1)) + 1j * rng.standard_normal((30, 6, 1))
+    a = x @ np.conj(np.swapaxes(x, 1, 2)) + 0.05 * np.eye(6)  # a dominant direction: λ₂/λ₁ well below 1
+    y = rng.standard_normal((30, 6, 9)) + 1j * rng.standard_normal((30, 6, 9))
+    b = y @ np.conj(np.swapaxes(y, 1, 2)) / 9 + 0.1 * np.eye(6)
+    e, value = (np.asarray(v) for v in aj.principal_generalised_eigenvector(jnp.asarray(a), jnp.asarray(b)))
+    for i in range(30):
+        values, vectors = scipy.linalg.eigh(a[i], b[i])
+        assert value[i] == pytest.approx(values[-1], rel=1e-9)
+        np.testing.assert_allclose(np.conj(e[i]) @ b[i] @ e[i], 1.0, atol=1e-9)  # B-normalised
+        assert abs(np.conj(vectors[:, -1]) @ b[i] @ e[i]) == pytest.approx(1.0, abs=1e-9)  # the same direction
+    scaled, _ = aj.principal_generalised_eigenvector(jnp.asarray(1e-12 * a), jnp.asarray(1e-12 * b))
+    np.testing.assert_allclose(np.abs(np.asarray(scaled)) * 1e-6, np.abs(e), rtol=1e-9)  # e scales as B^-1/2
+    zero, none = aj.principal_generalised_eigenvector(jnp.zeros_like(jnp.asarray(a)), jnp.asarray(b))
+    assert np.all(np.asarray(zero) == 0) and np.all(np.asarray(none) == 0)
+    with pytest.raises(ValueError, match="need A and B"):
+        aj.principal_generalised_eigenvector(jnp.asarray(a), jnp.asarray(b[:, :5, :5]))
