@@ -50,6 +50,9 @@ from armear_jax.grids import (
     icosphere as icosphere,
     unit_vector as unit_vector,
     wrap_angle as wrap_angle,
+    wrap_degrees as wrap_degrees,
+    wrap_radians as wrap_radians,
+    azimuth_error_deg as azimuth_error_deg,
 )
 from armear_jax.localisation import (
     LOCALISERS as LOCALISERS,

@@ -20,6 +20,9 @@ __all__ = [
     "azimuth",
     "elevation",
     "wrap_angle",
+    "wrap_radians",
+    "wrap_degrees",
+    "azimuth_error_deg",
     "angular_error",
     "azimuth_error",
 ]
@@ -90,6 +93,22 @@ def elevation(vectors: jax.Array) -> jax.Array:
 def wrap_angle(angle: jax.Array) -> jax.Array:
     """Wrap radians into [-π, π)."""
     return jnp.mod(angle + jnp.pi, 2.0 * jnp.pi) - jnp.pi
+
+
+def wrap_radians(angle):
+    """Host-side (NumPy) `wrap_angle`: radians of any shape into [-π, π), in the input's float dtype."""
+    return np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
+
+
+def wrap_degrees(angle):
+    """Host-side (NumPy) degrees of any shape into [-180, 180), in the input's float dtype."""
+    return np.mod(np.asarray(angle) + 180.0, 360.0) - 180.0
+
+
+def azimuth_error_deg(estimate_deg, truth_deg):
+    """Host-side (NumPy) absolute azimuth error in degrees, in [0, 180], wrapping around the circle; keeps the
+    input's float dtype."""
+    return np.abs((np.asarray(estimate_deg) - truth_deg + 180.0) % 360.0 - 180.0)
 
 
 def azimuth_error(estimate_rad: jax.Array, truth_rad: jax.Array) -> jax.Array:

@@ -30,7 +30,7 @@ from armear_jax.arm.poses import named_pose
 from armear_jax.arm.safety import Environment, Margins, check_trajectory, plan_trajectory
 from armear_jax.beamforming import BEAMFORMERS, REFERENCE_MIC, apply_weights, beamformer_weights, select_reference
 from armear_jax.covariance import masked_scms
-from armear_jax.grids import azimuth, icosphere
+from armear_jax.grids import azimuth, icosphere, wrap_radians
 from armear_jax.localisation import LOCALISER_TITLES, LOCALISERS, frame_azimuths, localisation_map, median_azimuth, srp_weights
 from armear_jax.masks import ideal_ratio_mask, pool_masks
 from armear_jax.stft import istft, stft
@@ -268,7 +268,7 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
     environment = config.environment
     status, message = "ok", ""
     q_start = config.start_q()
-    offset = np.mod(arm.joint_angles() - q_start + np.pi, 2 * np.pi) - np.pi  # 180 deg and -180 deg are one angle
+    offset = wrap_radians(arm.joint_angles() - q_start)  # 180 deg and -180 deg are one angle
     if np.max(np.abs(offset)) > np.deg2rad(0.5):
         clock.stage("move to the start pose")
         reason, moves["to start pose"] = _move(arm, model, q_start, config, environment)

@@ -23,6 +23,8 @@ import dataclasses
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
+
 __all__ = [
     "SPLITS", "SPEAKERS", "VOICES", "speaker_of", "split_of_voice", "NOISE_SEEDS", "noise_seed",
     "split_of_noise_seed", "PAPER_NOISES", "TRAINING_NOISES", "HELD_OUT_NOISES", "UNIT_SEEDS",
@@ -47,7 +49,7 @@ VOICES = {split: tuple(v for s in speakers for v in _SPEAKER_VOICES[s]) for spli
 # Noise seeds: one million per split.
 NOISE_SEEDS = {"train": range(0, 10**6), "validation": range(10**6, 2 * 10**6), "test": range(2 * 10**6, 3 * 10**6)}
 # The paper's six types are the evaluation set; training adds families; "alarm" is out-of-domain only.
-PAPER_NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+PAPER_NOISES = NOISE_TYPES  # the evaluation set, named where it is generated
 TRAINING_NOISES = PAPER_NOISES + ("babble", "music", "ventilation", "impulsive", "coloured")
 HELD_OUT_NOISES = ("alarm",)
 # Simulated array units (`room.realism.draw_unit`): the studies' unit 0 (the lab preset) is a test unit.

@@ -59,6 +59,7 @@ from armear_jax.arm.gen3 import JOINTS
 from armear_jax.arm.kortex import (kortex_degrees_to_radians, kortex_to_pose, pose_to_kortex,
                                    radians_to_kortex_degrees)
 from armear_jax.arm.safety import Environment, Margins, check_pose, check_trajectory
+from armear_jax.grids import wrap_degrees, wrap_radians
 
 __all__ = ["DEFAULT_IP", "TCP_PORT", "Credentials", "load_credentials", "KortexApi", "load_kortex_api",
            "KortexSettings", "MAX_TURN_DEG", "KortexArm", "KortexError", "KortexConnectionError", "KortexDeviceError",
@@ -185,12 +186,12 @@ class MotionInterrupted(KeyboardInterrupt):
 
 
 def wrap_angle(angle):
-    """Angles (rad, any shape) wrapped to [-π, π)."""
-    return np.mod(np.asarray(angle, float) + np.pi, 2 * np.pi) - np.pi
+    """Angles (rad, any shape) wrapped to [-π, π), as float64."""
+    return wrap_radians(np.asarray(angle, float))
 
 
 def _wrap180(degrees):
-    return np.mod(np.asarray(degrees, float) + 180.0, 360.0) - 180.0
+    return wrap_degrees(np.asarray(degrees, float))
 
 
 # ------------------------------------------------------------------------------------------ credentials

@@ -81,6 +81,12 @@ def test_angles():
     assert float(np.rad2deg(aj.angular_error(jnp.array([1.0, 0, 0]), jnp.array([0, 2.0, 0])))) == pytest.approx(90)
     with pytest.raises(ValueError, match=r"\[\.\.\., 3\]"):
         aj.azimuth(jnp.ones((4, 2)))
+    from armear_jax.grids import azimuth_error_deg, wrap_degrees, wrap_radians
+
+    np.testing.assert_allclose(wrap_radians(np.array([np.pi, -np.pi, 3 * np.pi / 2, 0.1])), [-np.pi, -np.pi, -np.pi / 2, 0.1])
+    np.testing.assert_allclose(wrap_degrees(np.array([180.0, 540.0, -190.0, 179.0])), [-180.0, -180.0, 170.0, 179.0])
+    np.testing.assert_allclose(azimuth_error_deg(np.array([355.0, 10.0, 90.0]), 5.0), [10.0, 5.0, 85.0])
+    assert azimuth_error_deg(np.float32(359.0), 1.0).dtype == np.float32  # the study CSVs keep their precision
 
 
 @pytest.mark.parametrize("dtype", [np.complex64, np.complex128])

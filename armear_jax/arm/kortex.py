@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from armear_jax.grids import wrap_radians
+
 __all__ = ["radians_to_kortex_degrees", "kortex_degrees_to_radians", "rotation_to_kortex_euler",
            "kortex_euler_to_rotation", "pose_to_kortex", "kortex_to_pose"]
 
@@ -25,7 +27,7 @@ def kortex_degrees_to_radians(degrees) -> np.ndarray:
     Every Gen3 joint's symmetric limits lie inside [-π, π), so wrapping recovers the
     library's angle for the limited joints 2, 4, 6 and a canonical one for the continuous joints.
     """
-    return np.mod(np.deg2rad(np.asarray(degrees, dtype=float)) + np.pi, 2 * np.pi) - np.pi
+    return wrap_radians(np.deg2rad(np.asarray(degrees, dtype=float)))
 
 
 def kortex_euler_to_rotation(theta_deg) -> np.ndarray:

@@ -16,6 +16,7 @@ import numpy as np
 
 from armear_jax.arm.gen3 import JOINTS, LINKS, SHOULDER
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics, joint_limits
+from armear_jax.grids import wrap_radians
 from armear_jax.numerics import safe_norm, segment_distance
 
 __all__ = ["Environment", "Margins", "SafetyReport", "clearances", "check_pose",
@@ -160,7 +161,7 @@ def plan_trajectory(q_start, q_goal, speed_fraction: float = 0.3, step_rad: floa
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     continuous = np.array([j.limit is None for j in JOINTS])
     delta = q_goal - q_start
-    delta = np.where(continuous, np.mod(delta + np.pi, 2 * np.pi) - np.pi, delta)
+    delta = np.where(continuous, wrap_radians(delta), delta)
     velocity = speed_fraction * np.array([j.velocity for j in JOINTS])
     duration = float(np.max(np.abs(delta) / velocity))
     steps = max(2, int(np.ceil(np.max(np.abs(delta)) / step_rad)) + 1)

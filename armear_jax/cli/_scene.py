@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-NOISE_KINDS = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+from armear_jax.room.industrial import NOISE_TYPES
+
+NOISE_KINDS = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 
 
 def _numbers(text: str, count: int, what: str) -> tuple[float, ...]:

@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.beamforming import BEAMFORMERS
+from armear_jax.grids import azimuth_error_deg
 from armear_jax.localisation import LOCALISERS
+from armear_jax.room.industrial import NOISE_TYPES
 
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -126,7 +128,7 @@ def _evaluate(args, setting, world, result, truth, transcriber, masker) -> dict:
         "methods": {"localiser": args.localiser, "beamformer": args.beamformer},
         "utterances": [u.id for u in setting.utterances],
         "doa": {"truth_deg": truth_doa, "estimate_deg": result.ssl.azimuth_deg,
-                "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))},
+                "error_deg": float(azimuth_error_deg(result.ssl.azimuth_deg, truth_doa))},
         "face": {"truth_m": list(world.face), "estimate_m": None if face is None else face.tolist(),
                  "error_m": None if face is None else float(np.linalg.norm(face - np.asarray(world.face))),
                  "looked_at_deg": [] if result.search is None else list(result.search.tried)},

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from armear_jax.arm.poses import named_pose
+from armear_jax.grids import wrap_radians
 from armear_jax.arm.safety import Environment, Margins, check_pose, check_trajectory, plan_trajectory
 from armear_jax.vision.camera import face_position
 from armear_jax.vision.detect import Face, FaceDetector
@@ -42,7 +43,7 @@ def look_pose(azimuth_rad: float) -> np.ndarray:
     q1 = -azimuth.
     """
     q = np.asarray(named_pose("face_detection"), float).copy()
-    q[0] = (-azimuth_rad + np.pi) % (2 * np.pi) - np.pi
+    q[0] = wrap_radians(-azimuth_rad)
     return q
 
 

@@ -28,7 +28,9 @@ import numpy as np
 
 from armear_jax.beamforming import BEAMFORMERS
 from armear_jax.cli._pose import parse_reference
+from armear_jax.grids import azimuth_error_deg
 from armear_jax.localisation import LOCALISERS
+from armear_jax.room.industrial import NOISE_TYPES
 from hardware.cli import (
     add_connection_arguments,
     add_recorder_arguments,
@@ -38,7 +40,7 @@ from hardware.cli import (
 PROG = "armear run"
 CONFIRM_WORD = "MOVE"
 ENVIRONMENT_KEYS = ("table_z", "floor_z", "room_min", "room_max", "workspace_radius")
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")  # room.NOISE_TYPES
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 SIM_ONLY = ("seed", "snr", "noise", "talker_doa", "noise_doa", "realism")
 REAL_ONLY = ("execute", "yes", "seconds", "environment", "color_backend")
 
@@ -271,7 +273,7 @@ def _run_sim(args, reference) -> int:
                         "noise_doa_deg": setting.noise_doa, "talker_doa_deg": setting.talker_doa,
                         "utterances": [u.id for u in setting.utterances], "text": truth}
     summary["doa"] |= {"truth_deg": truth_doa,
-                       "error_deg": float(abs((result.ssl.azimuth_deg - truth_doa + 180) % 360 - 180))}
+                       "error_deg": float(azimuth_error_deg(result.ssl.azimuth_deg, truth_doa))}
     summary["face"] |= {"truth_m": list(world.face),
                         "error_m": None if face is None else float(np.linalg.norm(face - np.asarray(world.face)))}
     summary["si_sdr_db"] = {

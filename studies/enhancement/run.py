@@ -22,12 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
+
 KEY = ["speech_doa", "segment", "noise_doa", "noise", "snr_db", "device", "masks"]
 FIELDS = KEY + ["reference", "si_sdr_db", "si_sdr_filtered_db", "input_si_sdr_db", "wer", "words", "seconds",
                 "text"]
 ARRAYS = ("optim", "stat_1", "stat_2", "stat_3", "stat_4")
 DEVICES = ARRAYS + ("shotgun",)
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 SPEECH_DOAS = (45.0, 135.0, 225.0, 315.0)
 NOISE_DOAS = tuple(float(d) for d in range(10, 360, 20))
 SNRS = (-5.0, 0.0, 5.0, 10.0)

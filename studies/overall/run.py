@@ -18,12 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.grids import azimuth_error_deg
+from armear_jax.room.industrial import NOISE_TYPES
+
 KEY = ["case", "speech_doa", "noise_doa", "noise", "segment", "snr_db"]
 FIELDS = KEY + ["status", "doa_estimate_deg", "doa_error_deg", "face_error_m", "distance_to_face_m",
                 "input_si_sdr_db", "output_si_sdr_db", "oracle_output_si_sdr_db", "start_si_sdr_db",
                 "input_wer", "output_wer", "words", "seconds", "seconds_run", "input_text", "output_text"]
 PAIRS = ((30.0, 270.0), (60.0, 240.0), (90.0, 340.0), (120.0, 270.0), (140.0, 20.0), (170.0, 300.0))
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 SNRS = (-5.0, 0.0, 5.0, 10.0)
 
 
@@ -91,7 +94,7 @@ class Study:
         return dict(
             case=number, speech_doa=speech_doa, noise_doa=noise_doa, noise=noise, segment=segment, snr_db=snr,
             status=result.status, doa_estimate_deg=result.ssl.azimuth_deg,
-            doa_error_deg=float(abs((result.ssl.azimuth_deg - truth + 180) % 360 - 180)),
+            doa_error_deg=float(azimuth_error_deg(result.ssl.azimuth_deg, truth)),
             face_error_m="" if face is None else float(np.linalg.norm(face - np.asarray(world.face))),
             distance_to_face_m="" if result.plan is None else result.plan.distance,
             input_si_sdr_db=float(aj.si_sdr(unprocessed, final.speech[ref])),

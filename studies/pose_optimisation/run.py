@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
+
 from studies.pose_optimisation.summary import TRANSCRIPTS
 
 FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
@@ -45,7 +47,7 @@ GRIDS = {
     "full": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.0, 1.5, 2.0, 2.5), heights=(0.65, 0.85, 1.05),
                  noise_offsets=(60.0, 130.0, 200.0, 270.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=False),
 }
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 
 
 @dataclasses.dataclass(frozen=True)

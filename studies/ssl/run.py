@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
 from studies.evaluation_data import TEST_VOICES, voice_speech
 
 FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "whitened_deg", "whitened_error_deg",
           "plain_deg", "plain_error_deg", "pra_deg", "pra_error_deg"]
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 GRIDS = {
     "quick": dict(speech=(0.0, 60.0, 120.0, 180.0, 240.0, 300.0), noise=(30.0, 150.0, 270.0),
                   kinds=("drill", "compressed_air", "mine_noise"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
@@ -44,7 +45,9 @@ def speech_voice(doa: float) -> int:
 
 
 def _error(estimate, truth):
-    return np.abs((np.asarray(estimate) - truth + 180.0) % 360.0 - 180.0)
+    from armear_jax.grids import azimuth_error_deg
+
+    return azimuth_error_deg(estimate, truth)
 
 
 class Images:
