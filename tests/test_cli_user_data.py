@@ -96,7 +96,7 @@ def test_bad_inputs_exit_2_naming_what_came_and_what_was_expected(recording, tmp
 
 def test_pose_parser_forms_and_errors(tmp_path):
     from armear_jax.arm import named_pose
-    from armear_jax.cli._pose import parse_pose
+    from armear_jax.cli.arguments import parse_pose
 
     home = named_pose("home")
     np.testing.assert_allclose(parse_pose("home"), home)

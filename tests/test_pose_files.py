@@ -95,7 +95,7 @@ def test_the_writer_and_the_embedded_pose_objects_are_the_format(tmp_path):
 
 
 def test_every_pose_argument_reads_files_with_the_one_reader(tmp_path):
-    from armear_jax.cli._pose import parse_pose
+    from armear_jax.cli.arguments import parse_pose
     from hardware.cli import resolve_pose
 
     q_deg = [350.0, 15.0, 180.0, -130.0, 0.0, 55.0, 90.0]
@@ -124,7 +124,7 @@ def optimised(optimised_pose):
 def test_enhance_localize_score_and_show_pose_read_the_optimised_pose(optimised, recording, tmp_path):
     """The four commands' real argument parsing and `run`, in one interpreter (saves three JAX start-ups and
     the mask network's compilation); each reports the pose it read."""
-    from armear_jax.cli._pose import format_q
+    from armear_jax.cli.arguments import format_q
 
     path, written, q = optimised
     wav = recording[0] / "in16.wav"

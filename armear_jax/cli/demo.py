@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("GLOG_minloglevel", "2")  # MediaPipe's C++ start-up chatter
-    from armear_jax.cli._pose import parse_reference
+    from armear_jax.cli.arguments import parse_reference
 
     try:
         reference = parse_reference(args.reference)

@@ -15,14 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.beamforming import BEAMFORMERS
-from armear_jax.cli._pose import (
-    POSE_HELP,
-    load_layout_arg,
-    load_recording,
-    masks_for,
-    parse_pose,
-    parse_reference,
-)
+from armear_jax.cli.arguments import POSE_HELP, load_layout_arg, parse_pose, parse_reference
+from armear_jax.cli.recordings import load_recording, masks_for
 
 PROG = "armear enhance"
 

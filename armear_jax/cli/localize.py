@@ -16,13 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax.cli._pose import (
-    POSE_HELP,
-    load_layout_arg,
-    load_recording,
-    masks_for,
-    parse_pose,
-)
+from armear_jax.cli.arguments import POSE_HELP, load_layout_arg, parse_pose
+from armear_jax.cli.recordings import load_recording, masks_for
 from armear_jax.localisation import LOCALISER_TITLES, LOCALISERS
 
 PROG = "armear localize"

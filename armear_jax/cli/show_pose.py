@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax.arm.poses import named_poses
     from armear_jax.arm.safety import check_pose
     from armear_jax.arm.scene import scene_xml
-    from armear_jax.cli._pose import format_q, parse_pose
+    from armear_jax.cli.arguments import format_q, parse_pose
 
     try:
         q = np.deg2rad(np.asarray(args.q, float)) if args.q is not None else parse_pose(args.pose)

@@ -22,9 +22,9 @@ IP_ENV = "ARMEAR_KORTEX_IP"
 
 def resolve_pose(text: str) -> np.ndarray:
     """A named pose (home, retract, ...), seven comma-separated angles in degrees, or a pose file -> ``[7]`` rad,
-    within the joint limits: the same parser as ``armear enhance --pose`` (`armear_jax.cli._pose.parse_pose`,
+    within the joint limits: the same parser as ``armear enhance --pose`` (`armear_jax.cli.arguments.parse_pose`,
     pose files read by `armear_jax.arm.load_pose_file`)."""
-    from armear_jax.cli._pose import parse_pose
+    from armear_jax.cli.arguments import parse_pose
 
     return parse_pose(text)
 

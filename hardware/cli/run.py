@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from armear_jax.beamforming import BEAMFORMERS
-from armear_jax.cli._pose import parse_reference
+from armear_jax.cli.arguments import parse_reference
 from armear_jax.grids import azimuth_error_deg
 from armear_jax.localisation import LOCALISERS
 from armear_jax.room.industrial import NOISE_TYPES

@@ -1,10 +1,9 @@
-"""Shared input parsing of `armear enhance` and `armear localize`: the pose a recording was made at
-(`parse_pose`, also behind `armear show-pose --pose` and `hardware.cli.resolve_pose`; pose files are read
-by `armear_jax.arm.poses`, the one reader), the mic layout and the multichannel recording itself; and the
-BLSTM masks both compute from it.
+"""Argument parsing shared by the CLI's subcommands (and `hardware.cli`): the pose a recording was made at
+(`parse_pose`, behind `armear enhance/localize/show-pose --pose` and `hardware.cli.resolve_pose`; pose files are
+read by `armear_jax.arm.poses`, the one reader), the mic layout and the MVDR reference.
 
 Every function raises `ValueError` with a message that names what came and what was expected;
-the subcommands print it and exit with status 2 (as `armear show-pose` does).
+the subcommands print it and exit with status 2.
 """
 
 from __future__ import annotations
@@ -14,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["POSE_HELP", "describe_input", "format_q", "load_layout_arg", "load_recording", "masks_for",
-           "parse_pose"]
+__all__ = ["POSE_HELP", "format_q", "load_layout_arg", "parse_pose", "parse_reference"]
 
 POSE_HELP = ("the joint angles the recording was made at: a named pose (home, retract, vertical, stat_1..3, "
              "face_detection), seven comma-separated angles in degrees (e.g. --pose=0,15,180,-130,0,55,90; use '=' "
@@ -89,72 +87,6 @@ def load_layout_arg(path):
     from armear_jax.arm.layout import default_layout, load_layout
 
     return default_layout() if path is None else load_layout(path)
-
-
-def load_recording(path, channels: int, layout_name: str = "the shipped layout") -> np.ndarray:
-    """A ``[C, N]`` float32 recording at 16 kHz (resampled if needed), checked: C == `channels`, finite, not silent."""
-    import soundfile as sf
-
-    from armear_jax.datasets import load_audio
-    from armear_jax.stft import N_FFT, SAMPLE_RATE
-
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"input {path} does not exist; expected a {channels}-channel audio file (WAV, FLAC).")
-    try:
-        info = sf.info(str(path))
-        audio = load_audio(path, mono=False)
-    except (RuntimeError, sf.LibsndfileError) as error:
-        raise ValueError(f"input {path} could not be read as audio ({error}); expected a {channels}-channel audio "
-                         "file (WAV, FLAC).") from None
-    if audio.shape[0] != channels:
-        raise ValueError(f"input {path} has {audio.shape[0]} channel{'s' if audio.shape[0] != 1 else ''}; expected "
-                         f"{channels} (one per mic of {layout_name}, mic 1 first).")
-    if audio.shape[1] < N_FFT:
-        raise ValueError(f"input {path} has {audio.shape[1]} samples at {SAMPLE_RATE} Hz "
-                         f"({info.frames} at {info.samplerate} Hz); expected at least {N_FFT} (a few seconds of speech "
-                         "work best).")
-    bad = ~np.isfinite(audio)
-    if bad.any():
-        channel = int(np.nonzero(bad.any(axis=1))[0][0]) + 1
-        raise ValueError(f"input {path} has {int(bad.sum())} non-finite samples (NaN or inf; first in channel "
-                         f"{channel}); expected finite audio.")
-    silent = np.nonzero(np.max(np.abs(audio), axis=1) == 0)[0]
-    if silent.size:
-        raise ValueError(f"input {path}: channel{'s' if silent.size > 1 else ''} "
-                         f"{', '.join(str(int(c) + 1) for c in silent)} {'are' if silent.size > 1 else 'is'} all "
-                         "zeros; expected every mic to have recorded sound.")
-    return np.asarray(audio, np.float32)
-
-
-def describe_input(path) -> str:
-    """``"16 ch, 2.18 s at 48000 Hz (resampled to 16000 Hz)"``."""
-    import soundfile as sf
-
-    from armear_jax.stft import SAMPLE_RATE
-
-    info = sf.info(str(path))
-    note = "" if info.samplerate == SAMPLE_RATE else f" (resampled to {SAMPLE_RATE} Hz)"
-    return f"{info.channels} ch, {info.frames / info.samplerate:.2f} s at {info.samplerate} Hz{note}"
-
-
-def masks_for(args, audio: np.ndarray, q: np.ndarray, prog: str):
-    """The STFT ``[C, F, T]`` of `audio` ``[C, N]`` and its BLSTM masks ``[C, F, T]`` (weights ``args.weights``,
-    default the shipped model), after printing the input line (``args.input``, the pose `q`); or exit
-    status 2, with the error printed after `prog`, when the weights cannot be loaded."""
-    import jax.numpy as jnp
-
-    from armear_jax import pipeline as P
-    from armear_jax.stft import stft
-
-    try:
-        masker = P.dnn_masker(args.weights)
-    except (FileNotFoundError, ValueError) as error:
-        print(f"{prog}: {error}")
-        return 2
-    print(f"{args.input}: {describe_input(args.input)}; pose {format_q(q)} deg", flush=True)
-    spectrum = stft(jnp.asarray(audio, jnp.float32))
-    return spectrum, masker(P.Recording(audio, q), spectrum)
 
 
 def parse_reference(text: str | None, num_mics: int = 16) -> int | str:
