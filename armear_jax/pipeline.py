@@ -14,6 +14,7 @@ failure (no face, talker too close, out of reach, unsafe move) ends in a `Pipeli
 from __future__ import annotations
 
 import dataclasses
+import enum
 import functools
 import time
 from collections.abc import Callable
@@ -25,7 +26,7 @@ import numpy as np
 
 from armear_jax import _checks
 from armear_jax.arm.kinematics import ArmModel, mic_positions
-from armear_jax.arm.listening import ListeningPlan, ListeningSpec, listening_pose
+from armear_jax.arm.listening import ListeningPlan, ListeningSpec, ListeningStatus, listening_pose
 from armear_jax.arm.poses import named_pose
 from armear_jax.arm.safety import Environment, Margins, check_trajectory, plan_trajectory
 from armear_jax.beamforming import BEAMFORMERS, REFERENCE_MIC, apply_weights, beamformer_weights, select_reference
@@ -36,9 +37,20 @@ from armear_jax.masks import ideal_ratio_mask, pool_masks
 from armear_jax.stft import istft, stft
 from armear_jax.synthetic import SUBARRAYS
 
-__all__ = ["Recording", "ArmBackend", "MicrophoneBackend", "CameraBackend", "PipelineConfig", "SslResult",
+__all__ = ["PipelineStatus", "Recording", "ArmBackend", "MicrophoneBackend", "CameraBackend", "PipelineConfig", "SslResult",
            "PipelineResult", "oracle_masker", "dnn_masker", "localise", "enhance", "run_pipeline",
            "talker_azimuth_deg"]
+
+
+class PipelineStatus(enum.StrEnum):
+    """How a run ended (a string: ``PipelineStatus.OK == "ok"``, written as "ok"): OK, or the stage that stopped
+    the approach, after which the speech is enhanced at the pose the arm is in."""
+
+    OK = "ok"
+    NO_FACE = "no_face"  # the camera saw no face around the SSL azimuth
+    TOO_CLOSE = "too_close"  # `ListeningStatus` of the listening pose
+    UNREACHABLE = "unreachable"
+    UNSAFE = "unsafe"  # the listening pose or the move to it failed the safety checks
 
 
 class Recording(NamedTuple):
@@ -130,11 +142,10 @@ class SslResult(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class PipelineResult:
-    """What happened. `status`: "ok", or the stage that stopped the approach ("no_face", "too_close",
-    "unreachable", "unsafe"); `enhanced` ``[N]`` is always there, made at `enhanced_at` ("listening"
+    """What happened. `status`: a `PipelineStatus`; `enhanced` ``[N]`` is always there, made at `enhanced_at` ("listening"
     or "start"). `stage_seconds` is wall time; `move_seconds` the planned durations of the moves."""
 
-    status: str
+    status: PipelineStatus
     message: str
     ssl: SslResult
     search: object | None  # vision.SearchResult
@@ -266,7 +277,7 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
 
     clock, moves = _Clock(progress), {}
     environment = config.environment
-    status, message = "ok", ""
+    status, message = PipelineStatus.OK, ""
     q_start = config.start_q()
     offset = wrap_radians(arm.joint_angles() - q_start)  # 180 deg and -180 deg are one angle
     if np.max(np.abs(offset)) > np.deg2rad(0.5):
@@ -294,21 +305,21 @@ def run_pipeline(arm: ArmBackend, microphones: MicrophoneBackend, camera: Camera
         moves["turn and look"] = float(plan_trajectory(q_before, search.q, config.speed_fraction)[0][-1])
     plan, second = None, None
     if not search.found:
-        status = "no_face"
+        status = PipelineStatus.NO_FACE
         message = (f"no face seen looking at {', '.join(f'{a:.0f}' for a in search.tried)} deg around the SSL azimuth "
                    f"{ssl.azimuth_deg:.0f} deg" + (f" ({len(search.skipped)} look poses unsafe)" if search.skipped else "")
                    + "; enhanced at the start pose")
     else:
         clock.stage("IK: listening pose")
         plan = listening_pose(model, search.position, search.q, environment, config.margins, config.listening)
-        if plan.status != "ok":
-            status, message = plan.status, f"listening pose: {plan.reason}; enhanced at the start pose"
+        if plan.status != ListeningStatus.OK:
+            status, message = PipelineStatus(plan.status), f"listening pose: {plan.reason}; enhanced at the start pose"
         else:
             clock.stage("move to the listening pose")
             move_environment = dataclasses.replace(environment, talker=tuple(map(float, search.position)))
             reason, moves["to listening pose"] = _move(arm, model, plan.q, config, move_environment)
             if reason:
-                status, message = "unsafe", f"the move to the listening pose is unsafe: {reason}; enhanced at the start pose"
+                status, message = PipelineStatus.UNSAFE, f"the move to the listening pose is unsafe: {reason}; enhanced at the start pose"
             else:
                 clock.stage("record at the listening pose")
                 second = microphones.record(arm.joint_angles())

@@ -21,6 +21,7 @@ from armear_jax.arm.kortex import pose_to_kortex as pose_to_kortex
 from armear_jax.arm.kortex import radians_to_kortex_degrees as radians_to_kortex_degrees
 from armear_jax.arm.kortex import rotation_to_kortex_euler as rotation_to_kortex_euler
 from armear_jax.arm.listening import ListeningPlan as ListeningPlan
+from armear_jax.arm.listening import ListeningStatus as ListeningStatus
 from armear_jax.arm.listening import ListeningSpec as ListeningSpec
 from armear_jax.arm.listening import listening_pose as listening_pose
 from armear_jax.arm.listening import listening_target as listening_target

@@ -10,6 +10,7 @@ seen from (so the nearest solution wins), then from named and random poses; the 
 from __future__ import annotations
 
 import dataclasses
+import enum
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -21,7 +22,7 @@ from armear_jax.arm.kinematics import ArmModel, joint_limits
 from armear_jax.arm.poses import named_pose
 from armear_jax.arm.safety import Environment, Margins, SafetyReport, check_pose
 
-__all__ = ["ListeningSpec", "ListeningPlan", "listening_target", "listening_pose"]
+__all__ = ["ListeningStatus", "ListeningSpec", "ListeningPlan", "listening_target", "listening_pose"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,10 +49,19 @@ class ListeningSpec:
     seed: int = 0
 
 
-class ListeningPlan(NamedTuple):
-    """`status`: "ok", "too_close", "unreachable" or "unsafe"; `q` ``[7]`` only when "ok"."""
+class ListeningStatus(enum.StrEnum):
+    """Outcome of `listening_pose` (a string: ``ListeningStatus.OK == "ok"``, and it is written as "ok")."""
 
-    status: str
+    OK = "ok"
+    TOO_CLOSE = "too_close"  # the face is closer to the shoulder than the approach allows
+    UNREACHABLE = "unreachable"  # no IK start reached the listening position
+    UNSAFE = "unsafe"  # every pose that reached it failed the safety checks
+
+
+class ListeningPlan(NamedTuple):
+    """`status`: a `ListeningStatus`; `q` ``[7]`` only when it is OK."""
+
+    status: ListeningStatus
     q: np.ndarray | None
     target: np.ndarray  # [3] end-effector target, base frame
     distance: float  # target to face (m)
@@ -96,11 +106,11 @@ def listening_pose(arm: ArmModel, face, q_current, environment: Environment = En
     face = np.asarray(face, float)
     span = float(np.linalg.norm(face - np.asarray(SHOULDER)))
     if span < spec.min_face_distance:
-        return ListeningPlan("too_close", None, position, distance, float("nan"),
+        return ListeningPlan(ListeningStatus.TOO_CLOSE, None, position, distance, float("nan"),
                              f"the face is {span:.2f} m from the shoulder; approaching needs at least "
                              f"{spec.min_face_distance:.2f} m", None)
     if distance > spec.max_distance:
-        return ListeningPlan("unreachable", None, position, distance, float("nan"),
+        return ListeningPlan(ListeningStatus.UNREACHABLE, None, position, distance, float("nan"),
                              f"the face is {span:.2f} m from the shoulder: the end effector could get no closer than "
                              f"{distance:.2f} m (limit {spec.max_distance:.2f} m)", None)
     environment = dataclasses.replace(environment, talker=tuple(float(v) for v in face))
@@ -119,7 +129,7 @@ def listening_pose(arm: ArmModel, face, q_current, environment: Environment = En
             continue
         report = check_pose(arm, q, environment, margins)
         if report.ok:
-            return ListeningPlan("ok", q, position, distance, error, "", report)
+            return ListeningPlan(ListeningStatus.OK, q, position, distance, error, "", report)
         reasons.append(f"IK from {len(starts)} start(s) gave an unsafe pose: " + "; ".join(report.violations))
-    status = "unsafe" if any("unsafe" in r for r in reasons) else "unreachable"
+    status = ListeningStatus.UNSAFE if any("unsafe" in r for r in reasons) else ListeningStatus.UNREACHABLE
     return ListeningPlan(status, None, position, distance, best_error, " | ".join(reasons), None)
