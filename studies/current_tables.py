@@ -46,9 +46,15 @@ def block(study: str) -> str | None:
     if (folder / "provenance.json").is_file():
         record = json.loads((folder / "provenance.json").read_text())
     stale = staleness(folder, study)
+    reproduced = {}
+    if (folder / "reproduced.json").is_file():
+        reproduced = json.loads((folder / "reproduced.json").read_text())
+    since = (f"reproduced exactly at {reproduced['commit']} ({reproduced.get('rows', '?')} rows re-run, "
+             "`studies.reproduce`), no change to the code they describe since" if reproduced.get("commit")
+             else "no change to the code they describe since")
     head = (f"Current results: `{CURRENT[study]}`, commit {record.get('commit', 'unknown')}, realism "
             f"{record.get('realism', 'unknown')}, masker sha256 {record.get('masker_sha256', 'unknown')}; "
-            + (f"**stale** ({stale})." if stale else "current (no change to the code they describe since)."))
+            + (f"**stale** ({stale})." if stale else f"current ({since})."))
     return head + "\n\n" + _summarise(study, folder).strip()
 
 
