@@ -99,6 +99,7 @@ def main(argv=None) -> int:
     parser.add_argument("folder", type=Path)
     parser.add_argument("--limit", type=int, default=1, help="groups, runs or mixtures to re-run (default 1)")
     args = parser.parse_args(argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the overall study renders the wrist camera, as its CLI sets
     folder = args.folder
     try:
         study = study_of(folder)

@@ -222,8 +222,8 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism:
     rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
     todo = [(c, m) for c in list(cases(grid, snrs))[:limit] for m in masks if not store.done(*c, m)]
     total, start = len(todo), time.perf_counter()
-    print(f"{total} mixtures x masks to do ({len(list(cases(grid, snrs))) * len(masks) - total} done earlier)",
-          flush=True)
+    chosen = len(list(cases(grid, snrs))[:limit]) * len(masks)
+    print(f"{total} mixtures x masks to do ({chosen - total} done earlier)", flush=True)
     try:
         for k in range(0, total, batch):
             chunk = todo[k:k + batch]
