@@ -36,11 +36,23 @@ def study_of(folder: Path) -> str:
                      "studies/<study>/results/<name>.")
 
 
-def _grid(folder: Path) -> str:
+# each study CLI's --batch default: a batch changes how XLA tiles the work, so the re-run uses the original's
+BATCH_DEFAULTS = {"enhancement": 2, "min_wer": 1, "ssl": 16}
+
+
+def _option(folder: Path, flag: str, default):
+    """The value the folder's command line (``provenance.json`` argv) gave `flag`, else `default`."""
     argv = json.loads((folder / "provenance.json").read_text()).get("argv", [])
-    if "--grid" in argv:
-        return argv[argv.index("--grid") + 1]
-    return folder.name.split("-")[0]
+    for k, item in enumerate(argv):
+        if item == flag and k + 1 < len(argv):
+            return argv[k + 1]
+        if item.startswith(flag + "="):
+            return item.split("=", 1)[1]
+    return default
+
+
+def _grid(folder: Path) -> str:
+    return _option(folder, "--grid", folder.name.split("-")[0])
 
 
 def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
@@ -48,20 +60,21 @@ def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
 
     realism = json.loads((folder / "realism.json").read_text())["preset"]
     grid = _grid(folder)
+    batch = int(_option(folder, "--batch", BATCH_DEFAULTS.get(study, 1)))
     if study == "enhancement":
         from studies.enhancement.run import run
 
         beamformer = methods_of(folder, {"beamformer": "mvdr"})["beamformer"]
-        return run(grid, scratch, limit=limit, realism=realism, beamformer=beamformer, batch=2)
+        return run(grid, scratch, limit=limit, realism=realism, beamformer=beamformer, batch=batch)
     if study == "ssl":
         from studies.ssl.run import run
 
         localiser = methods_of(folder, {"localiser": "whitened-srp-phat"})["localiser"]
-        return run(grid, scratch, realism=realism, localiser=localiser, limit=limit)
+        return run(grid, scratch, batch=batch, realism=realism, localiser=localiser, limit=limit)
     if study == "min_wer":
         from studies.min_wer.run import run
 
-        return run(grid, scratch, limit=limit, realism=realism)
+        return run(grid, scratch, batch=batch, limit=limit, realism=realism)
     from studies.overall.run import run
 
     return run(grid, scratch, limit=limit, realism=realism)
