@@ -255,6 +255,12 @@ def test_reproduce_compares_every_field_but_the_wall_clock(tmp_path):
     rows, differences = reproduce.compare(tmp_path / "a.csv", tmp_path / "c.csv", 2)
     assert rows == 2 and differences == ["('1', 'x') value: folder '0.5', now '0.50000001'", "('3', 'z'): not in the folder"]
     assert reproduce.study_of(tmp_path / "studies" / "ssl" / "results" / "quick-lab") == "ssl"
+    folder = tmp_path / "quick-lab"
+    folder.mkdir()
+    (folder / "provenance.json").write_text(json.dumps({"argv": ["x", "--grid", "wer", "--batch=4"]}))
+    assert reproduce._grid(folder) == "wer" and reproduce._option(folder, "--batch", 1) == "4"
+    (folder / "provenance.json").write_text(json.dumps({"argv": ["x"]}))
+    assert reproduce._grid(folder) == "quick" and reproduce._option(folder, "--batch", 16) == 16
     with pytest.raises(ValueError, match="not a results folder"):
         reproduce.study_of(tmp_path)
 
