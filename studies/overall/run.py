@@ -18,12 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.grids import azimuth_error_deg
+from armear_jax.room.industrial import NOISE_TYPES
+
 KEY = ["case", "speech_doa", "noise_doa", "noise", "segment", "snr_db"]
 FIELDS = KEY + ["status", "doa_estimate_deg", "doa_error_deg", "face_error_m", "distance_to_face_m",
                 "input_si_sdr_db", "output_si_sdr_db", "oracle_output_si_sdr_db", "start_si_sdr_db",
                 "input_wer", "output_wer", "words", "seconds", "seconds_run", "input_text", "output_text"]
 PAIRS = ((30.0, 270.0), (60.0, 240.0), (90.0, 340.0), (120.0, 270.0), (140.0, 20.0), (170.0, 300.0))
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 SNRS = (-5.0, 0.0, 5.0, 10.0)
 
 
@@ -84,14 +87,14 @@ class Study:
         final = result.second if result.second is not None else result.first
         unprocessed = final.audio[ref]
         spectrum = aj.stft(final.audio)
-        oracle, _ = P.mvdr_enhance(spectrum, P.oracle_masker(final, spectrum), result.reference, len(unprocessed))
+        oracle, _ = P.enhance(spectrum, P.oracle_masker(final, spectrum), result.reference, len(unprocessed))
         said = self.transcriber.transcribe(unprocessed)
         truth = P.talker_azimuth_deg(world.scene.talker.position)
         face = result.face
         return dict(
             case=number, speech_doa=speech_doa, noise_doa=noise_doa, noise=noise, segment=segment, snr_db=snr,
             status=result.status, doa_estimate_deg=result.ssl.azimuth_deg,
-            doa_error_deg=float(abs((result.ssl.azimuth_deg - truth + 180) % 360 - 180)),
+            doa_error_deg=float(azimuth_error_deg(result.ssl.azimuth_deg, truth)),
             face_error_m="" if face is None else float(np.linalg.norm(face - np.asarray(world.face))),
             distance_to_face_m="" if result.plan is None else result.plan.distance,
             input_si_sdr_db=float(aj.si_sdr(unprocessed, final.speech[ref])),

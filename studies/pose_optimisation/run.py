@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
+
 from studies.pose_optimisation.summary import TRANSCRIPTS
 
 FIELDS = ["geometry", "snr_db", "device", "masks", "talker_doa", "distance", "face_height", "noise_doa", "noise",
@@ -45,7 +47,7 @@ GRIDS = {
     "full": dict(doas=(45.0, 135.0, 225.0, 315.0), distances=(1.0, 1.5, 2.0, 2.5), heights=(0.65, 0.85, 1.05),
                  noise_offsets=(60.0, 130.0, 200.0, 270.0), snrs=(-5.0, 0.0, 5.0, 10.0), pairs=False),
 }
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,7 +226,7 @@ class Study:
                 spectrum = aj.stft(jnp.asarray(mixture))
                 for masks, masker in (("oracle", P.oracle_masker), ("dnn", self.masker)):
                     m = masker(recording, spectrum)
-                    out, _ = P.mvdr_enhance(spectrum, m, ref, mixture.shape[-1])
+                    out, _ = P.enhance(spectrum, m, ref, mixture.shape[-1])
                     row = dict(base, snr_db=snr, device=name, masks=masks, reference=ref + 1,
                                si_sdr_db=float(aj.si_sdr(out, r.speech[ref])), proxy_db=float(proxy[name]) + snr,
                                proxy_sdr_db=float(proxy_sdr[name]), q_deg=q_deg.get(name, ""))
@@ -259,9 +261,9 @@ class Study:
         import armear_jax as aj
         from armear_jax import pipeline as P
 
-        outputs = [P.mvdr_enhance(spectrum, masks, r, speech.shape[-1])[0] for r in range(16)]
+        outputs = [P.enhance(spectrum, masks, r, speech.shape[-1])[0] for r in range(16)]
         scores = [float(aj.si_sdr(o, speech[r])) for r, o in enumerate(outputs)]
-        chosen = P.mvdr_enhance(spectrum, masks, "auto", speech.shape[-1])[1]
+        chosen = P.enhance(spectrum, masks, "auto", speech.shape[-1])[1]
         best = int(np.argmax(scores))
         return [(dict(base, snr_db=snr, device="optim", masks="dnn_ref_estimated", reference=chosen + 1,
                       si_sdr_db=scores[chosen], proxy_db="", proxy_sdr_db=""), outputs[chosen]),

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax.room.industrial import NOISE_TYPES
 from studies.evaluation_data import TEST_VOICES, voice_speech
 
 FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "whitened_deg", "whitened_error_deg",
           "plain_deg", "plain_error_deg", "pra_deg", "pra_error_deg"]
-NOISES = ("vacuum_pump", "drill", "engine", "electric_noise", "compressed_air", "mine_noise")
+NOISES = NOISE_TYPES  # the paper's six, in one place: armear_jax.room.industrial
 GRIDS = {
     "quick": dict(speech=(0.0, 60.0, 120.0, 180.0, 240.0, 300.0), noise=(30.0, 150.0, 270.0),
                   kinds=("drill", "compressed_air", "mine_noise"), snrs=(-5.0, 0.0, 5.0, 10.0), pra_every=1),
@@ -44,7 +45,9 @@ def speech_voice(doa: float) -> int:
 
 
 def _error(estimate, truth):
-    return np.abs((np.asarray(estimate) - truth + 180.0) % 360.0 - 180.0)
+    from armear_jax.grids import azimuth_error_deg
+
+    return azimuth_error_deg(estimate, truth)
 
 
 class Images:
@@ -116,7 +119,7 @@ class Images:
 class Localiser:
     """Batched SSL on sub-arrays A+B: whitened (masks) and plain SRP-PHAT medians, pyroomacoustics' SRP."""
 
-    def __init__(self, mics, masker):
+    def __init__(self, mics, masker, localiser: str = "whitened-srp-phat"):
         import jax
         import jax.numpy as jnp
 
@@ -126,7 +129,7 @@ class Localiser:
         self.weights = aj.srp_weights(mics[:8], self.grid)
         self.masker = masker
         def one(spectrum, masks, weights, grid):  # steering as arguments, not constants XLA would fold
-            whitened = aj.whitened_srp_phat_map(spectrum, aj.pool_masks(masks), weights, 0.1)
+            whitened = aj.localisation_map(spectrum, aj.pool_masks(masks), weights, 0.1, localiser)
             plain = aj.srp_phat_map(spectrum, weights)
             return (aj.median_azimuth(aj.frame_azimuths(whitened, grid)),
                     aj.median_azimuth(aj.frame_azimuths(plain, grid)))
@@ -195,29 +198,32 @@ def cases(grid: str, snrs=None):
                     yield s, d, kind, snr
 
 
-def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None) -> Path:
+def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism: str = "lab", snrs=None,
+        localiser: str = "whitened-srp-phat", limit: int | None = None) -> Path:
     """Run (or resume) the grid under the `realism` preset (only its `snrs`, if given); one CSV row per mixture
-    and mask kind."""
+    and mask kind; `limit`: only the first mixtures. The masked method is the named `localiser` (`armear_jax.LOCALISERS`; the paper's whitened
+    SRP-PHAT by default): its estimates fill the ``whitened_*`` columns, and ``methods.json`` names it."""
     import jax
     from functools import partial
 
     from armear_jax import mask_net
     from armear_jax.room.scenes import noise_gain
-    from studies._realism import claim
+    from studies._realism import claim, claim_methods
     from studies._store import ResultStore
 
     preset = claim(out, realism)
+    claim_methods(out, {"localiser": localiser}, {"localiser": "whitened-srp-phat"})
     store = ResultStore(out / "results.csv", FIELDS, key_size=5)
     images = Images(realism=preset)
     config, variables = mask_net.load_mask_net(backend="scan")  # see SCAN_ONLY
     predict = jax.jit(partial(mask_net.predict_masks, config))
-    localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum))
+    localise = Localiser(images.mics, lambda spectrum: predict(variables, spectrum), localiser)
     every = GRIDS[grid]["pra_every"]
     rank = {c: i for i, c in enumerate(cases(grid))}  # pyroomacoustics on every `every`-th case of the grid
-    todo = [(c, m) for c in cases(grid, snrs) for m in masks if not store.done(*c, m)]
+    todo = [(c, m) for c in list(cases(grid, snrs))[:limit] for m in masks if not store.done(*c, m)]
     total, start = len(todo), time.perf_counter()
-    print(f"{total} mixtures x masks to do ({len(list(cases(grid, snrs))) * len(masks) - total} done earlier)",
-          flush=True)
+    chosen = len(list(cases(grid, snrs))[:limit]) * len(masks)
+    print(f"{total} mixtures x masks to do ({chosen - total} done earlier)", flush=True)
     try:
         for k in range(0, total, batch):
             chunk = todo[k:k + batch]
