@@ -400,10 +400,13 @@ def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | No
     preset = claim(out, realism)
     claim_methods(out, {"beamformer": beamformer}, {"beamformer": "mvdr"})
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
-    todo = groups(grid)[:limit]
+    every = groups(grid)
+    todo = every[:limit]
     if snrs is not None:
         todo = [dataclasses.replace(g, snrs=tuple(s for s in g.snrs if s in snrs)) for g in todo]
-    study = Study(_asr_available(asr), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
+    # the renders are padded to the grid's longest segment and the noise is drawn at that length, so the renderer
+    # takes the whole grid's segments: a row is the same whatever --limit a run (or a resumed run) had
+    study = Study(_asr_available(asr), segments=sorted({s for g in every for s in g.segments}), batch=batch,
                   realism=preset, beamformer=beamformer)
     run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))
     return store.path

@@ -50,9 +50,10 @@ def run(grid: str, out: Path, batch: int = 10, limit: int | None = None, realism
 
     preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
-    todo, masks = GRIDS[grid]["groups"]()[:limit], GRIDS[grid]["masks"]
-    study = E.Study(E._asr_available(True), segments=sorted({s for g in todo for s in g.segments}), batch=batch,
-                    realism=preset)
+    every, masks = GRIDS[grid]["groups"](), GRIDS[grid]["masks"]
+    todo = every[:limit]
+    study = E.Study(E._asr_available(True), segments=sorted({s for g in every for s in g.segments}), batch=batch,
+                    realism=preset)  # the whole grid's segments, as in `studies.enhancement.run.run`
     if study.transcriber is None:
         raise SystemExit("the minimum-WER study needs Whisper: pip install -e '.[asr]' and armear fetch-models")
 
