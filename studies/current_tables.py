@@ -17,7 +17,7 @@ HERE = Path(__file__).resolve().parent
 
 CURRENT = {  # study -> its results folder (relative to studies/<study>/)
     "ssl": "results/quick-lab",
-    "enhancement": "results/quick-lab",
+    "enhancement": "results/wer-lab",  # the stratified WER grid (its first 12 of 24 groups, each noise type twice)
     "min_wer": "results/quick-lab",
     "overall": "results/quick-lab",
 }
