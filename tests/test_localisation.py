@@ -103,21 +103,27 @@ def _directional_noise_trial(rng, seed):
     return spec_x + spec_b, aj.pool_masks(aj.ideal_ratio_mask(spec_x, spec_b)), mics, talker_az
 
 
-def test_whitened_beats_plain_with_strong_directional_noise(rng):
+def _directional_noise_errors(rng, localiser: str) -> tuple[list[float], list[float]]:
+    """Azimuth errors (rad) of `localiser` and of plain SRP-PHAT over six directional-noise trials."""
     grid = aj.icosphere(3, jnp.float64)
 
     @jax.jit  # one program for the six trials
     def errors_of(spec, mask, mics, truth):
         weights = aj.srp_weights(mics, grid)
-        maps = aj.whitened_srp_phat_map(spec, mask, weights), aj.srp_phat_map(spec, weights)
+        maps = aj.localisation_map(spec, mask, weights, localiser=localiser), aj.srp_phat_map(spec, weights)
         return [aj.azimuth_error(aj.median_azimuth(aj.frame_azimuths(p, grid)), truth) for p in maps]
 
-    whitened_errors, plain_errors = [], []
+    ours, plain = [], []
     for seed in range(6):
         spec, mask, mics, truth = _directional_noise_trial(rng, seed)
-        whitened, plain = errors_of(spec, mask, mics, jnp.asarray(truth))
-        whitened_errors.append(float(whitened))
-        plain_errors.append(float(plain))
+        errors = errors_of(spec, mask, mics, jnp.asarray(truth))
+        ours.append(float(errors[0]))
+        plain.append(float(errors[1]))
+    return ours, plain
+
+
+def test_whitened_beats_plain_with_strong_directional_noise(rng):
+    whitened_errors, plain_errors = _directional_noise_errors(rng, "whitened-srp-phat")
     whitened_rate = float(aj.success_rate(jnp.asarray(whitened_errors)))
     plain_rate = float(aj.success_rate(jnp.asarray(plain_errors)))
     assert whitened_rate >= 5 / 6 and whitened_rate > plain_rate, (whitened_errors, plain_errors)
@@ -191,20 +197,7 @@ def test_gevd_music_matches_the_scipy_loop_reference(rng):
 
 
 def test_gevd_music_finds_the_talker_beside_a_strong_directional_noise(rng):
-    grid = aj.icosphere(3, jnp.float64)
-
-    @jax.jit
-    def errors_of(spec, mask, mics, truth):
-        weights = aj.srp_weights(mics, grid)
-        maps = aj.localisation_map(spec, mask, weights, localiser="gevd-music"), aj.srp_phat_map(spec, weights)
-        return [aj.azimuth_error(aj.median_azimuth(aj.frame_azimuths(p, grid)), truth) for p in maps]
-
-    music_errors, plain_errors = [], []
-    for seed in range(6):
-        spec, mask, mics, truth = _directional_noise_trial(rng, seed)
-        music, plain = errors_of(spec, mask, mics, jnp.asarray(truth))
-        music_errors.append(float(music))
-        plain_errors.append(float(plain))
+    music_errors, plain_errors = _directional_noise_errors(rng, "gevd-music")
     music_rate = float(aj.success_rate(jnp.asarray(music_errors)))
     assert music_rate >= 5 / 6 and music_rate > float(aj.success_rate(jnp.asarray(plain_errors))), music_errors
 
