@@ -199,9 +199,13 @@ def repo(tmp_path, monkeypatch):
 
 
 def test_staleness_follows_the_study_code_in_a_git_repo(repo):
-    """Kills: no path filter (any later commit makes it stale), the wrong study's paths, "+dirty" not stripped,
+    """Kills: no dependency filter (any later commit makes it stale), imports not followed (through a package
+    ``__init__``, a relative import, an import inside a function, another study's run), "+dirty" not stripped,
     the commit range reversed (HEAD..commit), provenance.json not preferred."""
-    made = _commit_file(repo, "studies/ssl/run.py", "run = 1\n")
+    _commit_file(repo, "studies/enhancement/run.py", "def run():\n    from .. import _store\n")
+    _commit_file(repo, "studies/min_wer/run.py", "from studies.enhancement import run as E\n")
+    _commit_file(repo, "armear_jax/b.py", "y = 1\n")  # imported by nothing
+    made = _commit_file(repo, "studies/ssl/run.py", "import armear_jax.a\n")
     folder = repo / "results"
     folder.mkdir()
     (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": made}))
@@ -210,29 +214,61 @@ def test_staleness_follows_the_study_code_in_a_git_repo(repo):
     (folder / "realism.json").write_text(json.dumps({"preset": "lab", "commit": made + "+dirty"}))
     assert provenance.staleness(folder, "ssl", root=repo) is None  # "+dirty" is that commit
     _commit_file(repo, "README.md", "docs\n")  # unrelated to any study
-    _commit_file(repo, "studies/enhancement/run.py", "e = 1\n")  # another study's code
+    _commit_file(repo, "armear_jax/b.py", "y = 2\n")  # library code no study imports
+    _commit_file(repo, "studies/_store.py", "store = 1\n")  # imported by the enhancement run only
     assert provenance.staleness(folder, "ssl", root=repo) is None
-    stale = provenance.staleness(folder, "min_wer", root=repo)  # min_wer depends on the enhancement run
+    stale = provenance.staleness(folder, "min_wer", root=repo)  # min_wer runs the enhancement run's code
     later = _git(repo, "rev-parse", "--short", "HEAD")
-    assert stale is not None and later in stale
-    changed = _commit_file(repo, "armear_jax/a.py", "x = 2\n")
+    assert stale is not None and later in stale and stale.endswith("changed studies/_store.py")
+    _commit_file(repo, "armear_jax/__init__.py", "from . import b\n")  # every armear_jax import runs this
+    changed = _commit_file(repo, "armear_jax/b.py", "y = 3\n")
     reason = provenance.staleness(folder, "ssl", root=repo)
     date = _git(repo, "log", "-1", "--format=%cs")
-    assert reason == (f"made at {made}+dirty, before {changed} ({date}) changed armear_jax/ or "
-                      f"studies/ssl/run.py")
+    assert reason == f"made at {made}+dirty, before {changed} ({date}) changed armear_jax/__init__.py and armear_jax/b.py"
     (folder / "provenance.json").write_text(json.dumps({"commit": changed}))  # preferred over realism.json
     assert provenance.results_commit(folder) == changed
     assert provenance.staleness(folder, "ssl", root=repo) is None
 
 
-def test_a_reproduction_moves_the_staleness_base_forward_but_only_along_history(repo):
-    """Kills: reproduced.json ignored, a reproduction at a commit that does not descend from the results' commit
-    (another branch, an older one) accepted, the reason not naming the reproduction."""
-    made = _commit_file(repo, "studies/ssl/run.py", "run = 1\n")
+def test_a_docstring_or_comment_edit_leaves_results_current_and_package_data_does_not(repo):
+    """Kills: a docstring or comment edit counted as a change, a code change inside a function that keeps its
+    docstring missed, package data (weights) not counted because no import names it."""
+    made = _commit_file(repo, "studies/ssl/run.py", '"""Run."""\nimport armear_jax.a\n')
     folder = repo / "results"
     folder.mkdir()
     (folder / "provenance.json").write_text(json.dumps({"commit": made}))
-    refactor = _commit_file(repo, "armear_jax/a.py", "x = 2  # same numbers\n")
+    _commit_file(repo, "armear_jax/a.py", '"""Module.\n\n>>> 1 + 1\n2\n"""\n\nx = 1  # one\n\n\ndef f():\n'
+                                        '    """Doc."""\n    return x\n')
+    assert provenance.staleness(folder, "ssl", root=repo) is not None  # a new function is code
+    (folder / "provenance.json").write_text(json.dumps({"commit": _git(repo, "rev-parse", "--short", "HEAD")}))
+    _commit_file(repo, "armear_jax/a.py", '"""Module, reworded."""\nx = 1\n\n\ndef f():\n    return x  # same\n')
+    _commit_file(repo, "studies/ssl/run.py", "import armear_jax.a  # no docstring now\n")
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+    _commit_file(repo, "armear_jax/a.py", '"""Module, reworded."""\nx = 1\n\n\ndef f():\n    """Doc."""\n    return -x\n')
+    assert provenance.staleness(folder, "ssl", root=repo).endswith("changed armear_jax/a.py")
+    (folder / "provenance.json").write_text(json.dumps({"commit": _git(repo, "rev-parse", "--short", "HEAD")}))
+    _commit_file(repo, "armear_jax/data/weights.json", "[1]\n")
+    assert provenance.staleness(folder, "ssl", root=repo).endswith("changed armear_jax/data/weights.json")
+
+
+def test_imported_modules_resolves_relative_and_nested_imports():
+    """Kills: relative imports resolved from the wrong package (a package ``__init__`` is its own package),
+    ``from X import Y`` not offering X.Y, imports inside functions missed."""
+    source = "import a.b\nfrom . import c\nfrom ..d import e, f\ndef g():\n    from h import i\n"
+    assert provenance.imported_modules(source, "p/q/m.py") == {"a.b", "p.q", "p.q.c", "p.d", "p.d.e", "p.d.f",
+                                                                "h", "h.i"}
+    assert provenance.imported_modules("from . import c\n", "p/q/__init__.py") == {"p.q", "p.q.c"}
+    assert provenance.imported_modules("def (:\n", "p/m.py") == set()
+
+
+def test_a_reproduction_moves_the_staleness_base_forward_but_only_along_history(repo):
+    """Kills: reproduced.json ignored, a reproduction at a commit that does not descend from the results' commit
+    (another branch, an older one) accepted, the reason not naming the reproduction."""
+    made = _commit_file(repo, "studies/ssl/run.py", "import armear_jax.a\n")
+    folder = repo / "results"
+    folder.mkdir()
+    (folder / "provenance.json").write_text(json.dumps({"commit": made}))
+    refactor = _commit_file(repo, "armear_jax/a.py", "x = 1.0\n")  # a refactor the reproduction vouches for
     assert provenance.staleness(folder, "ssl", root=repo) is not None
     (folder / "reproduced.json").write_text(json.dumps({"commit": refactor, "rows": 3, "identical": True}))
     assert provenance.staleness(folder, "ssl", root=repo) is None
@@ -283,15 +319,27 @@ def test_staleness_unknown_commit_and_no_git(repo, tmp_path, monkeypatch):
     assert provenance.staleness(folder, "ssl", root=repo) is None
 
 
-def test_study_code_names_existing_paths():
-    """Kills: a typo in a path (git would never see it change), a study without the library or its run."""
-    assert set(provenance.STUDY_CODE) == {"ssl", "enhancement", "min_wer", "overall", "reference_selection",
+def test_each_study_depends_on_its_own_code_and_nothing_it_cannot_see():
+    """Kills: a typo in an entry path (nothing would ever be stale), the import walk stopping at the entry
+    module, the CLI or the hardware counted as a study's code, a dynamic import the walk cannot follow."""
+    if subprocess.run(["git", "-C", str(provenance.ROOT), "rev-parse", "HEAD"], capture_output=True).returncode:
+        pytest.skip("this checkout is not a git repository")
+    assert set(provenance.STUDY_RUNS) == {"ssl", "enhancement", "min_wer", "overall", "reference_selection",
                                           "pose_optimisation"}
-    for study, paths in provenance.STUDY_CODE.items():
-        assert "armear_jax/" in paths and f"studies/{study}/run.py" in paths
-        assert all((provenance.ROOT / p.removeprefix(":(exclude)")).exists() for p in paths)  # excluded ones too
+    for study, entry in provenance.STUDY_RUNS.items():
+        files = provenance.study_files(study)
+        code = [f for f in files if f.endswith(".py")]
+        assert entry in files and "armear_jax/__init__.py" in files and "armear_jax/stft.py" in files
+        assert "armear_jax/data/mask_net_small.msgpack" in files
+        assert not any(f.startswith(("armear_jax/cli/", "hardware/", "tests/")) for f in files)
+        for path in code:
+            text = provenance._show(provenance.ROOT, "HEAD", path)
+            assert "import_module(" not in text and "__import__(" not in text, path
     for study in ("min_wer", "overall"):
-        assert "studies/enhancement/run.py" in provenance.STUDY_CODE[study]
+        assert "studies/enhancement/run.py" in provenance.study_files(study)
+    assert "studies/pose_optimisation/run.py" in provenance.study_files("reference_selection")
+    with pytest.raises(ValueError, match="unknown study 'nope'"):
+        provenance.study_files("nope")
 
 
 def test_a_current_summary_checks_its_claims_and_a_stale_one_does_not(tmp_path):
