@@ -119,7 +119,8 @@ def main(argv=None) -> int:
     except ValueError as error:
         print(f"studies.reproduce: {error}")
         return 2
-    dirty = provenance._git(provenance.ROOT, "status", "--porcelain", "--", *provenance.STUDY_CODE[study]).stdout
+    code = [*provenance.PACKAGES, ":(exclude)studies/*/results"]  # the re-run imports from the working tree
+    dirty = provenance._git(provenance.ROOT, "status", "--porcelain", "--", *code).stdout
     if dirty.strip():
         print(f"studies.reproduce: the {study} study's code has uncommitted changes; commit them first:\n{dirty}")
         return 2
