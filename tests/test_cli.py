@@ -5,6 +5,8 @@ import sys
 
 import pytest
 
+from armear_jax.session_report import summary_from_dict
+
 
 def _armear(*args, **kwargs):
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
@@ -24,7 +26,7 @@ def test_help_lists_subcommands():
 
 
 def test_demo_runs_the_whole_system_and_writes_a_report(tmp_path):
-    # ideal hardware and oracle masks: this checks the system and the beamformer; the retrained DNN masker (under-
+    # ideal hardware and oracle masks: this checks the system and the beamformer; the shipped DNN masker (under-
     # trained on the CPU, docs/masker_card.md) leaves its MVDR below mic 16 at this listening pose (4.4 against
     # 4.7 dB), and its quality is tested in tests/test_mask_net.py; tests/test_hardware_run.py covers `lab`
     result = _armear("demo", "--seed", "2", "--snr", "0", "--realism", "ideal", "--masks", "oracle",
@@ -34,7 +36,8 @@ def test_demo_runs_the_whole_system_and_writes_a_report(tmp_path):
                   "move to the listening pose", "masks and MVDR at the listening pose", "ASR"]:
         assert stage in result.stdout  # progress, stage by stage
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["status"] == "ok" and summary["realism"] == "ideal"
+    summary_from_dict(summary)  # the one layout, `armear run`'s too
+    assert summary["status"] == "ok" and summary["command"] == "demo" and summary["scene"]["realism"] == "ideal"
     assert summary["doa"]["error_deg"] < 5.0 and summary["face"]["error_m"] < 0.05  # SSL measured 1.0 deg off
     si = summary["si_sdr_db"]
     # the beamformer itself, at one pose at a time (moving alone gains about 3 dB here): measured +5.3 dB at the
@@ -46,10 +49,12 @@ def test_demo_runs_the_whole_system_and_writes_a_report(tmp_path):
     assert summary["asr"]["mvdr_final"]["wer"] <= summary["asr"]["mic16_start"]["wer"]
     assert len(summary["poses_deg"]["listening"]) == 7 and summary["stage_seconds"]["total"] > 0
     report = (tmp_path / "report.md").read_text()
-    for name in ["scene_top.png", "arm_poses.png", "srp_map.png", "spectrograms.png"]:
+    assert summary["files"]["figures"] == ["scene_top.png", "arm_poses.png", "srp_map.png", "spectrograms.png"]
+    for name in summary["files"]["figures"]:
         assert (tmp_path / name).stat().st_size > 10_000 and name in report
-    for name in ["start_16ch.wav", "listening_16ch.wav", "mic16_start.wav", "enhanced.wav"]:
-        assert (tmp_path / name).stat().st_size > 0
+    assert summary["files"]["audio"] == ["start_16ch.wav", "mic16_start.wav", "listening_16ch.wav", "enhanced.wav"]
+    for name in summary["files"]["audio"]:
+        assert (tmp_path / name).stat().st_size > 0 and name in report
     bad = _armear("demo", "--reference", "17", "--out", str(tmp_path))
     assert bad.returncode == 2 and "1..16" in bad.stdout
 
