@@ -85,6 +85,21 @@ def mvdr_weights(
 
     Raises:
       ValueError: wrong ranks or shapes, or a reference outside ``0..C-1``.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> phase = rng.uniform(-np.pi, np.pi, (257, 16))
+    >>> phase[:, 15] = 0.0  # relative to the reference mic: d[15] = 1
+    >>> d = jnp.asarray(np.exp(1j * phase))  # [F, C] talker steering
+    >>> b = rng.standard_normal((257, 16, 32)) + 1j * rng.standard_normal((257, 16, 32))
+    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
+    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 32)  # full-rank noise SCM
+    >>> weights = mvdr_weights(phi_xx, phi_bb)
+    >>> weights.shape
+    (257, 16)
+    >>> response = jnp.einsum("fc,fc->f", jnp.conj(weights), d)  # w^H d = d[15] = 1: distortionless
+    >>> round(float(jnp.min(jnp.real(response))), 3), round(float(jnp.max(jnp.abs(jnp.imag(response)))), 3)
+    (1.0, 0.0)
     """
     _check_scms(phi_xx, phi_bb)
     _check_reference(reference, phi_xx.shape[-1])
@@ -94,7 +109,18 @@ def mvdr_weights(
 
 
 def apply_weights(weights: jax.Array, stft: jax.Array) -> jax.Array:
-    """Beamformer output ``Z(t, f) = w(f)^H Y(t, f)``: ``[F, C], [C, F, T] -> [F, T]``."""
+    """Beamformer output ``Z(t, f) = w(f)^H Y(t, f)``: ``[F, C], [C, F, T] -> [F, T]``.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> y = jnp.asarray(rng.standard_normal((4, 257, 10)) + 1j * rng.standard_normal((4, 257, 10)), jnp.complex64)
+    >>> select_mic_2 = jnp.zeros((257, 4), jnp.complex64).at[:, 2].set(1)  # [F, C] one-hot weights
+    >>> z = apply_weights(select_mic_2, y)
+    >>> z.shape
+    (257, 10)
+    >>> bool(jnp.all(z == y[2]))
+    True
+    """
     _checks.check_rank(weights, 2, "weights", "[F, C]")
     _checks.check_rank(stft, 3, "stft", "[C, F, T]")
     if weights.shape != (stft.shape[1], stft.shape[0]):
@@ -106,7 +132,18 @@ def apply_weights(weights: jax.Array, stft: jax.Array) -> jax.Array:
 
 
 def output_snr(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> jax.Array:
-    """Broadband output SNR ``Σ_f w^H Φ_XX w / Σ_f w^H Φ_BB w`` (linear) of ``[F, C]`` weights."""
+    """Broadband output SNR ``Σ_f w^H Φ_XX w / Σ_f w^H Φ_BB w`` (linear) of ``[F, C]`` weights.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
+    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
+    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
+    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> snr = output_snr(mvdr_weights(phi_xx, phi_bb, 0), phi_xx, phi_bb)
+    >>> snr.shape, bool(snr > output_snr(jnp.zeros((257, 4), d.dtype).at[:, 0].set(1), phi_xx, phi_bb))
+    ((), True)
+    """
     _check_scms(phi_xx, phi_bb)
     _checks.check_rank(weights, 2, "weights", "[F, C]")
     speech, noise = _quadratic_forms(weights[None], phi_xx, phi_bb)
@@ -118,6 +155,18 @@ def mvdr_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: fl
 
     Row r equals ``mvdr_weights(phi_xx, phi_bb, r, loading)``; one whitening solve serves all references
     (reference selection, the paper's minimum WER over reference channels).
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
+    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
+    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
+    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> weights = mvdr_weights_per_reference(phi_xx, phi_bb)
+    >>> weights.shape
+    (4, 257, 4)
+    >>> bool(jnp.allclose(weights[2], mvdr_weights(phi_xx, phi_bb, 2)))
+    True
     """
     _check_scms(phi_xx, phi_bb)
     numerator = _whitened_speech(phi_xx, phi_bb, loading)  # [F, C, R]: column r is w for reference r, unscaled
@@ -172,6 +221,17 @@ def beamformer_weights(phi_xx: jax.Array, phi_bb: jax.Array, reference: int | ja
     """Weights ``[F, C]`` of the named beamformer (`BEAMFORMERS`) at one 0-based reference (may be traced).
 
     ``"mvdr"`` is `mvdr_weights`; the others index their every-reference weights.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
+    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
+    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
+    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> beamformer_weights(phi_xx, phi_bb, 0, "mwf").shape
+    (257, 4)
+    >>> bool(jnp.all(beamformer_weights(phi_xx, phi_bb, 0, "mvdr") == mvdr_weights(phi_xx, phi_bb, 0)))
+    True
     """
     function = _beamformer(beamformer)
     _check_scms(phi_xx, phi_bb)
@@ -195,6 +255,18 @@ def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = 
     ``w`` from `mvdr_weights` at `reference` with `loading` (u the reference's unit vector): target
     ``Φ_XX[r, r]``, distortion ``(w - u)ᴴ Φ_XX (w - u)``, residual noise ``wᴴ Φ_BB w``. For a rank-1 Φ_XX
     the distortion is zero and target / noise is the narrow-band output SINR.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
+    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
+    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
+    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> target, distortion, noise = predicted_distortion(phi_xx, phi_bb, reference=0)
+    >>> target.shape, distortion.shape, noise.shape
+    ((257,), (257,), (257,))
+    >>> round(float(jnp.max(distortion / target)), 4)  # rank-1 speech: no distortion
+    0.0
     """
     w = mvdr_weights(phi_xx, phi_bb, reference, loading)  # [F, C]
     error = w - jax.nn.one_hot(reference, w.shape[-1], dtype=w.dtype)[None]

@@ -39,7 +39,19 @@ def _check_stft_and_mask(stft: jax.Array, mask: jax.Array, mask_layout: str, mas
 
 
 def spatial_covariance(stft: jax.Array) -> jax.Array:
-    """Unweighted SCM ``Σ_t Y(t, f) Y(t, f)^H``: ``[C, F, T] -> [F, C, C]``, exactly Hermitian PSD."""
+    """Unweighted SCM ``Σ_t Y(t, f) Y(t, f)^H``: ``[C, F, T] -> [F, C, C]``, exactly Hermitian PSD.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> y = jnp.asarray(rng.standard_normal((4, 257, 10)) + 1j * rng.standard_normal((4, 257, 10)))
+    >>> phi = spatial_covariance(y)
+    >>> phi.shape
+    (257, 4, 4)
+    >>> bool(jnp.all(phi == jnp.conj(jnp.swapaxes(phi, 1, 2))))  # Hermitian to the bit
+    True
+    >>> bool(jnp.linalg.eigvalsh(phi).min() > 0)  # 10 frames of 4 mics: positive definite
+    True
+    """
     _checks.check_rank(stft, 3, "stft", "[C, F, T]")
     _checks.check_complex(stft, "stft")
     return _outer_sum(jnp.swapaxes(jnp.concatenate([stft.real, stft.imag], axis=0), 0, 1))
@@ -58,10 +70,15 @@ def masked_scms(stft: jax.Array, masks: jax.Array) -> tuple[jax.Array, jax.Array
     Raises:
       ValueError: wrong rank, non-complex `stft`, or masks not matching ``[C, F, T]``.
 
-    >>> import jax.numpy as jnp
-    >>> y = jnp.ones((4, 257, 10), jnp.complex64)
-    >>> [p.shape for p in masked_scms(y, jnp.full((4, 257, 10), 0.5))]
-    [(257, 4, 4), (257, 4, 4)]
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> y = jnp.asarray(rng.standard_normal((4, 257, 10)) + 1j * rng.standard_normal((4, 257, 10)))
+    >>> phi_xx, phi_bb = masked_scms(y, jnp.asarray(rng.uniform(size=(4, 257, 10))))
+    >>> phi_xx.shape, phi_bb.shape
+    ((257, 4, 4), (257, 4, 4))
+    >>> speech_only, no_noise = masked_scms(y, jnp.ones((4, 257, 10)))  # M = 1: all speech
+    >>> bool(jnp.allclose(speech_only, spatial_covariance(y))), bool(jnp.all(no_noise == 0))
+    (True, True)
     """
     _check_stft_and_mask(stft, masks, "[C, F, T]", 3)
     masks = jnp.swapaxes(masks.astype(stft.real.dtype), 0, 1)  # [F, C, T]
@@ -90,7 +107,12 @@ class OnlineScmState(NamedTuple):
 
 
 def online_scm_init(num_bins: int, num_channels: int, dtype=jnp.complex64) -> OnlineScmState:
-    """Zero-initialised online SCMs ``[F, C, C]`` (the recursion's Φ̂(0))."""
+    """Zero-initialised online SCMs ``[F, C, C]`` (the recursion's Φ̂(0)).
+
+    >>> state = online_scm_init(257, 4)
+    >>> state.phi_xx.shape, state.phi_bb.shape
+    ((257, 4, 4), (257, 4, 4))
+    """
     zeros = jnp.zeros((num_bins, num_channels, num_channels), dtype)
     return OnlineScmState(zeros, zeros)
 
@@ -110,6 +132,15 @@ def online_scm_update(
 
     Returns:
       The updated `OnlineScmState`.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> frame = jnp.asarray(rng.standard_normal((4, 257)) + 1j * rng.standard_normal((4, 257)), jnp.complex64)
+    >>> state = online_scm_update(online_scm_init(257, 4), frame, jnp.full(257, 0.8, jnp.float32))
+    >>> state.phi_xx.shape
+    (257, 4, 4)
+    >>> bool(jnp.allclose(state.phi_xx, 4 * state.phi_bb))  # M = 0.8 to speech, 1 - M = 0.2 to noise
+    True
     """
     outer = jnp.einsum("cf,df->fcd", frame, jnp.conj(frame))
     m = mask.astype(frame.dtype)[:, None, None]
@@ -132,6 +163,15 @@ def online_scms(stft: jax.Array, mask: jax.Array, alpha: float = 0.1) -> tuple[j
 
     Raises:
       ValueError: wrong ranks, `mask` not ``[F, T]`` of `stft`, or α outside (0, 1].
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> y = jnp.asarray(rng.standard_normal((4, 257, 10)) + 1j * rng.standard_normal((4, 257, 10)))
+    >>> phi_xx, phi_bb = online_scms(y, jnp.full((257, 10), 0.5))
+    >>> phi_xx.shape
+    (10, 257, 4, 4)
+    >>> bool(jnp.all(phi_xx == phi_bb))  # M = 1 - M = 0.5: the same recursion
+    True
     """
     _check_stft_and_mask(stft, mask, "[F, T]", 2)
     if not isinstance(alpha, jax.core.Tracer) and not 0.0 < float(alpha) <= 1.0:

@@ -102,6 +102,12 @@ def srp_weights(
 
     Returns:
       `SrpWeights` (``8 F' C G`` bytes in complex64).
+
+    >>> from armear_jax.grids import azimuth_ring
+    >>> from armear_jax.synthetic import example_array
+    >>> weights = srp_weights(example_array(), azimuth_ring(36))  # 16 mics, 36 directions
+    >>> weights.steering.shape, weights.bins  # [F', C, G] on bins 1..256 (all but DC)
+    ((256, 16, 36), (1, 257))
     """
     lo, hi = _bin_range(frequency_range, sample_rate, config)
     freqs = bin_frequencies(sample_rate, config)[lo:hi]
@@ -150,6 +156,21 @@ def srp_phat_map(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     """Plain SRP-PHAT per frame (the baseline): ``[C, F, T] -> [T, G]``.
 
     Uses the instantaneous cross-spectra ``Y_u Y_v^*`` with PHAT, no mask and no whitening.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> from armear_jax.grids import azimuth_ring
+    >>> from armear_jax.stft import stft
+    >>> from armear_jax.synthetic import example_array, plane_wave
+    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
+    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
+    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> weights = srp_weights(mics, ring)
+    >>> power = srp_phat_map(y, weights)
+    >>> power.shape
+    (33, 36)
+    >>> mean = power.mean(axis=0)
+    >>> int(jnp.argmax(mean)), round(float(jnp.max(mean)), 1)  # the talker, at the normalised peak of 1
+    (9, 1.0)
     """
     _check_weights(stft, weights)
     lo, hi = weights.bins
@@ -164,6 +185,18 @@ def srp_phat_integrated(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     With PHAT per channel, ``q = Y / |Y|``, the frame-averaged map is the quadratic form
     ``Σ_f d^H R_f d`` of ``R_f = mean_t q q^H`` minus its direction-free diagonal: cost
     ``F' C² G``, independent of T.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> from armear_jax.grids import azimuth_ring
+    >>> from armear_jax.stft import stft
+    >>> from armear_jax.synthetic import example_array, plane_wave
+    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
+    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
+    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> weights = srp_weights(mics, ring)
+    >>> power = srp_phat_integrated(y, weights)
+    >>> power.shape, int(jnp.argmax(power))
+    ((36,), 9)
     """
     _check_weights(stft, weights)
     lo, hi = weights.bins
@@ -180,6 +213,17 @@ def whitened_scm(phi_xx: jax.Array, phi_bb: jax.Array, loading: float = 1e-3) ->
 
     Diagonal loading (relative `loading`, plus the dtype's tiny absolute floor) keeps P finite
     when Φ_BB is singular or zero.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> from armear_jax.covariance import spatial_covariance
+    >>> rng = np.random.default_rng(0)
+    >>> y = jnp.asarray(rng.standard_normal((4, 257, 10)) + 1j * rng.standard_normal((4, 257, 10)))  # [C, F, T]
+    >>> phi = spatial_covariance(y)
+    >>> p = whitened_scm(phi, phi, loading=1e-6)  # speech SCM = noise SCM: P = I
+    >>> p.shape, bool(jnp.allclose(p, jnp.eye(4, dtype=p.dtype)[None], atol=1e-3))
+    ((257, 4, 4), True)
+    >>> bool(jnp.all(jnp.isfinite(whitened_scm(phi, jnp.zeros_like(phi)))))  # no noise at all: still finite
+    True
     """
     _checks.check_same_shape(phi_xx, phi_bb, "phi_xx", "phi_bb")
     return solve_hermitian_pd(diagonal_load(phi_bb, loading), phi_xx)
@@ -209,6 +253,21 @@ def whitened_srp_phat_map(
       weights: `SrpWeights` for these C mics.
       alpha: oSCM adaptation rate (paper: 0.1).
       loading: relative diagonal loading of Φ̂_BB.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> from armear_jax.grids import azimuth_ring
+    >>> from armear_jax.masks import ideal_ratio_mask, pool_masks
+    >>> from armear_jax.stft import stft
+    >>> from armear_jax.synthetic import example_array, plane_wave
+    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
+    >>> talker, noise = jnp.asarray(np.random.default_rng(0).standard_normal((2, 4000)), jnp.float32)
+    >>> x = stft(plane_wave(talker, mics, ring[9]))  # the talker from 90°
+    >>> b = stft(plane_wave(noise, mics, ring[25]))  # an equally loud noise from 250°
+    >>> power = whitened_srp_phat_map(x + b, pool_masks(ideal_ratio_mask(x, b)), srp_weights(mics, ring))
+    >>> power.shape
+    (33, 36)
+    >>> int(jnp.argmax(power.mean(axis=0)))  # the talker, not the noise (plain SRP-PHAT sees both alike)
+    9
     """
     phi_xx, phi_bb = _online_scms(stft, mask, weights, alpha)  # [T, F', C, C]
     whitened = phase_normalise(whitened_scm(phi_xx, phi_bb, loading))
@@ -287,14 +346,38 @@ LOCALISER_TITLES = {"whitened-srp-phat": "whitened SRP-PHAT", "srp-phat": "SRP-P
 
 def localisation_map(stft: jax.Array, mask: jax.Array, weights: SrpWeights, alpha: float = 0.1,
                      localiser: str = "whitened-srp-phat") -> jax.Array:
-    """The named localiser's map ``[T, G]`` (`LOCALISERS`): ``[C, F, T], [F, T] -> [T, G]``."""
+    """The named localiser's map ``[T, G]`` (`LOCALISERS`): ``[C, F, T], [F, T] -> [T, G]``.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> from armear_jax.grids import azimuth_ring
+    >>> from armear_jax.stft import stft
+    >>> from armear_jax.synthetic import example_array, plane_wave
+    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
+    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
+    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> weights = srp_weights(mics, ring)
+    >>> sorted(LOCALISERS)
+    ['gevd-music', 'srp-phat', 'whitened-srp-phat']
+    >>> power = localisation_map(y, jnp.ones(y.shape[1:], jnp.float32), weights, localiser="srp-phat")
+    >>> power.shape, bool(jnp.all(power == srp_phat_map(y, weights)))
+    ((33, 36), True)
+    """
     if localiser not in LOCALISERS:
         raise ValueError(f"`localiser` must be one of {tuple(LOCALISERS)}; got {localiser!r}.")
     return LOCALISERS[localiser](stft, mask, weights, alpha)
 
 
 def peak_directions(power_map: jax.Array, directions: jax.Array) -> jax.Array:
-    """Grid direction of the maximum of each frame: ``[T, G], [G, 3] -> [T, 3]``."""
+    """Grid direction of the maximum of each frame: ``[T, G], [G, 3] -> [T, 3]``.
+
+    >>> import jax.numpy as jnp
+    >>> from armear_jax.grids import azimuth_ring
+    >>> ring = azimuth_ring(4)  # [G, 3]: 0°, 90°, 180°, 270°
+    >>> power = jnp.asarray([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])  # [T, G]: 2 frames
+    >>> peaks = peak_directions(power, ring)
+    >>> peaks.shape, bool(jnp.all(peaks == ring[jnp.asarray([1, 3])]))  # 90° and 270°
+    ((2, 3), True)
+    """
     _checks.check_rank(power_map, 2, "power_map", "[T, G]")
     _checks.check_axis(power_map, 1, directions.shape[0], "power_map", "[T, G]", "directions in the grid")
     return directions[jnp.argmax(power_map, axis=-1)]
@@ -305,6 +388,11 @@ def median_azimuth(azimuths: jax.Array, weights: jax.Array | None = None) -> jax
 
     The frame estimate that minimises the (weighted) sum of wrapped distances to all others;
     with weights 0/1 it is the median over the selected frames (e.g. speech frames).
+
+    >>> import jax.numpy as jnp
+    >>> degrees = jnp.asarray([350.0, 10.0, 20.0])  # across 0°: not 20 (the linear median) nor 127 (the mean)
+    >>> round(float(jnp.rad2deg(median_azimuth(jnp.deg2rad(degrees)))), 1)
+    10.0
     """
     _checks.check_rank(azimuths, 1, "azimuths", "[T]")
     weights = jnp.ones_like(azimuths) if weights is None else jnp.asarray(weights, azimuths.dtype)
@@ -315,12 +403,23 @@ def median_azimuth(azimuths: jax.Array, weights: jax.Array | None = None) -> jax
 
 
 def success_rate(errors_rad: jax.Array, tolerance_deg: float = 15.0) -> jax.Array:
-    """Share of errors within ``±tolerance`` (the paper's ER₁₅ for 15°), in [0, 1]."""
+    """Share of errors within ``±tolerance`` (the paper's ER₁₅ for 15°), in [0, 1].
+
+    >>> import jax.numpy as jnp
+    >>> float(success_rate(jnp.deg2rad(jnp.asarray([2.0, 10.0, 14.0, 30.0]))))
+    0.75
+    """
     return jnp.mean((errors_rad <= jnp.deg2rad(tolerance_deg)).astype(jnp.float32))
 
 
 def local_grid(center: jax.Array, radius_deg: float = 3.0, num: int = 25) -> jax.Array:
-    """``num x num`` directions ``[G, 3]`` on the tangent plane around a unit `center` (refinement)."""
+    """``num x num`` directions ``[G, 3]`` on the tangent plane around a unit `center` (refinement).
+
+    >>> import jax.numpy as jnp
+    >>> grid = local_grid(jnp.asarray([1.0, 0.0, 0.0]), radius_deg=3.0, num=5)
+    >>> grid.shape, bool(jnp.allclose(jnp.linalg.norm(grid, axis=-1), 1.0))
+    ((25, 3), True)
+    """
     center = center / jnp.linalg.norm(center)
     helper = jnp.where(jnp.abs(center[2]) < 0.9, jnp.array([0.0, 0.0, 1.0], center.dtype),
                        jnp.array([1.0, 0.0, 0.0], center.dtype))
@@ -334,5 +433,12 @@ def local_grid(center: jax.Array, radius_deg: float = 3.0, num: int = 25) -> jax
 
 
 def frame_azimuths(power_map: jax.Array, directions: jax.Array) -> jax.Array:
-    """Azimuth in radians of each frame's peak: ``[T, G] -> [T]``."""
+    """Azimuth in radians of each frame's peak: ``[T, G] -> [T]``.
+
+    >>> import jax.numpy as jnp
+    >>> from armear_jax.grids import azimuth_ring
+    >>> power = jnp.asarray([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])  # [T, G]: 2 frames, 4 directions
+    >>> [round(float(a), 1) for a in jnp.rad2deg(frame_azimuths(power, azimuth_ring(4)))]
+    [90.0, 270.0]
+    """
     return azimuth(peak_directions(power_map, directions))

@@ -87,14 +87,23 @@ DEFAULT = StftConfig()
 
 
 def num_frames(num_samples: int, config: StftConfig = DEFAULT) -> int:
-    """Number of STFT frames T for a signal of `num_samples` samples (as `scipy.signal.stft`)."""
+    """Number of STFT frames T for a signal of `num_samples` samples (as `scipy.signal.stft`).
+
+    >>> num_frames(16000), num_frames(4000, StftConfig(n_fft=256, hop=64))
+    (126, 64)
+    """
     extended = num_samples + 2 * (config.n_fft // 2)
     extra = (-(extended - config.n_fft) % config.hop) % config.n_fft
     return (extended + extra - config.n_fft) // config.hop + 1
 
 
 def bin_frequencies(sample_rate: float = SAMPLE_RATE, config: StftConfig = DEFAULT) -> np.ndarray:
-    """Centre frequency of each bin in Hz: ``[F]``."""
+    """Centre frequency of each bin in Hz: ``[F]``.
+
+    >>> freqs = bin_frequencies()
+    >>> freqs.shape, float(freqs[1]), float(freqs[-1])
+    ((257,), 31.25, 8000.0)
+    """
     return np.fft.rfftfreq(config.n_fft, d=1.0 / sample_rate)
 
 
@@ -133,9 +142,13 @@ def stft(signal: jax.Array, config: StftConfig = DEFAULT) -> jax.Array:
     Raises:
       ValueError: `signal` is not ``[C, N]`` real, or holds NaN/Inf.
 
-    >>> import jax.numpy as jnp
-    >>> stft(jnp.zeros((16, 16000))).shape
+    >>> import jax.numpy as jnp, numpy as np
+    >>> x = jnp.asarray(np.random.default_rng(0).standard_normal((16, 16000)), jnp.float32)  # 1 s, 16 mics
+    >>> spec = stft(x)
+    >>> spec.shape
     (16, 257, 126)
+    >>> spec.shape[1:] == (DEFAULT.num_bins, num_frames(16000))
+    True
     """
     _checks.check_rank(signal, 2, "signal", "[C, N] (channels, samples)")
     _checks.check_floating(signal, "signal")
@@ -171,6 +184,14 @@ def istft(spec: jax.Array, length: int | None = None, config: StftConfig = DEFAU
 
     Raises:
       ValueError: `spec` is not ``[C, F, T]`` complex with ``F = n_fft // 2 + 1``.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> x = jnp.asarray(np.random.default_rng(0).standard_normal((2, 4000)), jnp.float32)
+    >>> y = istft(stft(x), length=4000)
+    >>> y.shape
+    (2, 4000)
+    >>> round(float(jnp.max(jnp.abs(y - x))), 4)  # perfect reconstruction
+    0.0
     """
     _checks.check_rank(spec, 3, "spec", "[C, F, T]")
     _checks.check_complex(spec, "spec")

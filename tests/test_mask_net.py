@@ -154,10 +154,10 @@ def test_shipped_masks_do_not_depend_on_the_input_level(held_out_mixtures):
 
 
 def test_scan_lstm_matches_the_reference_and_pytorch_on_the_shipped_weights_at_the_studies_length():
-    """The CPU half of the cuDNN question (issue 26): with the shipped weights, on the network's own features over
-    the studies' 375 frames, the scan backend equals JAX's `lstm_ref` and PyTorch's `nn.LSTM` (two independent
-    programs of the cuDNN equations). So the 0.98 disagreement seen on the GPU lies in the cuDNN path, not in the
-    scan; `benchmarks/masker_backends.py` narrows it down there."""
+    """The CPU half of the check on where the cuDNN and scan LSTM backends disagree: with the shipped weights, on the
+    network's own features over the studies' 375 frames, the scan backend equals JAX's `lstm_ref` and PyTorch's
+    `nn.LSTM` (two independent programs of the cuDNN equations). So the 0.98 disagreement seen on the GPU lies in
+    the cuDNN path, not in the scan; `benchmarks/masker_backends.py` narrows it down there."""
     torch = pytest.importorskip("torch")
     config, variables = M.load_mask_net(backend="scan")
     rng = np.random.default_rng(3)

@@ -1,4 +1,4 @@
-"""The whole system in simulation (issue 7): SSL, face, IK, move, MVDR; and every failure path ends in a report."""
+"""The whole system in simulation: SSL, face, IK, move, MVDR; and every failure path ends in a report."""
 
 import dataclasses
 

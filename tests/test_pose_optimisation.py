@@ -1,4 +1,4 @@
-"""Pose scoring through MJX kinematics and the room model, and the safe multi-start optimiser (issue 8)."""
+"""Pose scoring through MJX kinematics and the room model, and the safe multi-start optimiser."""
 
 import jax
 import jax.numpy as jnp
@@ -8,6 +8,9 @@ import pytest
 from armear_jax import arm as A
 from armear_jax import pose_optimisation as O
 from armear_jax import simulation as S
+from armear_jax.pose_optimisation.optimiser import _run_adam
+from armear_jax.pose_optimisation.proxies import _model_scms, _transfer_functions
+from armear_jax.pose_optimisation.scene import _diffuse_power
 from tests import reference
 
 
@@ -68,7 +71,7 @@ def test_free_field_moving_sub_array_d_closer_raises_the_predicted_sinr():
 def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_one_speech(setting):
     _, scene, model, _ = setting
     mics = A.forward_kinematics(model, jnp.asarray(A.named_pose("stat_1"), jnp.float32)).mic_positions
-    phi_xx, phi_bb = (np.asarray(p, complex) for p in O._model_scms(scene, mics))
+    phi_xx, phi_bb = (np.asarray(p, complex) for p in _model_scms(scene, mics))
     for phi in (phi_xx, phi_bb):  # float32 sums of a few products: Hermitian to a few 6e-8 of the largest entry
         # (np.allclose's absolute 1e-8 is 1e-3 of these 1e-5 entries); a lost conjugate is off by the entries
         assert np.allclose(phi, np.conj(np.swapaxes(phi, 1, 2)), rtol=0, atol=1e-6 * np.abs(phi).max())
@@ -77,7 +80,7 @@ def test_distortion_proxy_matches_the_loop_reference_and_is_the_sinr_for_rank_on
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-9 * want[0].max())
     assert np.all(want[1] > 1e-3 * want[0])  # the late speech is distorted
-    h = np.asarray(O._transfer_functions(scene, mics)[0], complex)  # [F, C], with the talker's directivity
+    h = np.asarray(_transfer_functions(scene, mics)[0], complex)  # [F, C], with the talker's directivity
     rank_one = np.asarray(scene.speech_psd)[:, None, None] * np.einsum("fc,fd->fcd", h, np.conj(h))
     target, distortion, noise = (np.asarray(v) for v in O.predicted_distortion(jnp.asarray(rank_one),
                                                                                  jnp.asarray(phi_bb), 15, 0.0))
@@ -135,7 +138,7 @@ def test_a_new_talker_position_does_not_recompile_the_optimiser():
         environment = A.Environment(talker=world.face, room_min=world.environment.room_min,
                                     room_max=world.environment.room_max)
         O.optimise_pose(model, O.pose_scene(world.scene), environment, config=O.OptimiseConfig(starts=2, steps=2))
-        sizes.append(O._run_adam._cache_size())
+        sizes.append(_run_adam._cache_size())
     assert sizes[1] == sizes[0]  # the talker and the room are data, not compile-time constants
 
 
@@ -184,7 +187,7 @@ def test_the_proxies_model_the_talkers_directivity(setting):
         facing, back = (float(O.score_pose(model, q, s, objective=objective)) for s in (scene, turned))
         assert back < facing - 0.2, (objective, facing, back)  # speech is mostly below the driver's beaming
     assert float(jnp.sum(turned.late_speech)) == pytest.approx(float(jnp.sum(scene.late_speech)))  # same power
-    omni_late = O._diffuse_power(world.scene.room()) * np.asarray(scene.speech_psd)
+    omni_late = _diffuse_power(world.scene.room()) * np.asarray(scene.speech_psd)
     ratio = np.asarray(scene.late_speech) / omni_late  # a loudspeaker's mean-square gain: 1 at low f, less above
     assert ratio[0] == pytest.approx(1.0, abs=0.05) and ratio[-1] < 0.7 and np.all(np.diff(ratio) <= 1e-6)
     noise = world.scene.noises[0]

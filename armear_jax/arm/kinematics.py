@@ -177,7 +177,12 @@ def build_arm(layout: MicLayout | None = None, world_extras: list[str] | None = 
 
 
 def joint_limits(dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper position limits ``[7]`` in radians (±inf for the continuous joints)."""
+    """Lower and upper position limits ``[7]`` in radians (±inf for the continuous joints).
+
+    >>> lower, upper = joint_limits()
+    >>> lower.shape, [bool(limited) for limited in np.isfinite(upper)]  # joints 2, 4 and 6 are limited
+    ((7,), [False, True, False, True, False, True, False])
+    """
     upper = np.array([np.inf if j.limit is None else j.limit for j in JOINTS], dtype)
     return -upper, upper
 
@@ -196,6 +201,16 @@ def forward_kinematics(arm: ArmModel, q: jax.Array, backend: str = "chain") -> A
 
     Raises:
       ValueError: `q` is not ``[7]`` (batch with `jax.vmap`), or an unknown backend.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> arm = build_arm()
+    >>> q = jnp.asarray(np.random.default_rng(0).uniform(-1.0, 1.0, 7), jnp.float32)
+    >>> frames = forward_kinematics(arm, q)
+    >>> frames.mic_positions.shape, frames.end_effector_rotation.shape, frames.capsule_start.shape[1:]
+    ((16, 3), (3, 3), (3,))
+    >>> rotation = frames.end_effector_rotation
+    >>> bool(jnp.allclose(rotation @ rotation.T, jnp.eye(3, dtype=rotation.dtype), atol=1e-5))  # a rotation
+    True
     """
     _checks.check_rank(q, 1, "q", "[7] joint angles in radians (use jax.vmap for [B, 7])")
     _checks.check_axis(q, 0, 7, "q", "[7]", "Gen3 joints")
@@ -229,5 +244,16 @@ def forward_kinematics(arm: ArmModel, q: jax.Array, backend: str = "chain") -> A
 
 
 def mic_positions(arm: ArmModel, q: jax.Array) -> jax.Array:
-    """Mic positions ``[C, 3]`` in the base frame at joint angles `q` ``[7]``."""
+    """Mic positions ``[C, 3]`` in the base frame at joint angles `q` ``[7]``.
+
+    >>> import jax.numpy as jnp, numpy as np
+    >>> arm = build_arm()
+    >>> q = jnp.asarray(np.random.default_rng(0).uniform(-1.0, 1.0, 7), jnp.float32)
+    >>> mics = mic_positions(arm, q)
+    >>> mics.shape
+    (16, 3)
+    >>> turned = mic_positions(arm, q.at[0].add(0.5))  # the base joint turns the arm about z
+    >>> bool(jnp.allclose(turned[:, 2], mics[:, 2], atol=1e-5))  # mic heights stay
+    True
+    """
     return forward_kinematics(arm, q).mic_positions

@@ -1,4 +1,4 @@
-"""The pose-optimisation study (issue 8): is the gradient-optimised pose better than the paper's IK pose,
+"""The pose-optimisation study: is the gradient-optimised pose better than the paper's IK pose,
 the static poses, the square array and the shotgun mic, on the real metrics of rendered mixtures?
 
 For each geometry (talker DoA, distance, face height; noise DoA and type) the study
