@@ -10,6 +10,7 @@ so ``istft(stft(x)) == x`` for any window whose squared overlap-add never vanish
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -25,33 +26,45 @@ N_FFT = 512
 HOP = 128
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
 class StftConfig:
     """Static STFT settings (hashable, so they can be jit-static): ``n_fft``, ``hop``, ``window``.
 
-    `window` is a name (``"sqrt_hann"``, ``"hann"``) or a 1-D array of length ``n_fft``.
+    `window` is a name (``"sqrt_hann"``, ``"hann"``) or a 1-D array of length ``n_fft``; it is stored as a
+    read-only float array ``[n_fft]``. Two configs are equal when their sizes and window values are.
     """
 
-    def __init__(self, n_fft: int = N_FFT, hop: int = HOP, window: str | np.ndarray = "sqrt_hann"):
+    n_fft: int = N_FFT
+    hop: int = HOP
+    window: str | np.ndarray = "sqrt_hann"
+
+    def __post_init__(self):
+        n_fft, hop = self.n_fft, self.hop
         if n_fft <= 0 or hop <= 0 or hop > n_fft:
             raise ValueError(f"need 0 < hop <= n_fft; got n_fft={n_fft}, hop={hop}.")
-        self.n_fft, self.hop = int(n_fft), int(hop)
-        self.window = _make_window(window, self.n_fft)
-        overlap = _overlap_add_power(self.window, self.hop)
+        window = _make_window(self.window, int(n_fft))
+        window.setflags(write=False)
+        overlap = _overlap_add_power(window, int(hop))
         if overlap.min() <= 1e-8 * overlap.max():
             raise ValueError(
                 f"window and hop={hop} do not overlap-add to a positive sum; perfect reconstruction is impossible."
             )
-        self._key = (self.n_fft, self.hop, self.window.tobytes())
+        object.__setattr__(self, "n_fft", int(n_fft))
+        object.__setattr__(self, "hop", int(hop))
+        object.__setattr__(self, "window", window)
 
     @property
     def num_bins(self) -> int:
         return self.n_fft // 2 + 1
 
+    def _key(self):
+        return self.n_fft, self.hop, self.window.tobytes()
+
     def __hash__(self):
-        return hash(self._key)
+        return hash(self._key())
 
     def __eq__(self, other):
-        return isinstance(other, StftConfig) and self._key == other._key
+        return isinstance(other, StftConfig) and self._key() == other._key()
 
     def __repr__(self):
         return f"StftConfig(n_fft={self.n_fft}, hop={self.hop})"
@@ -70,7 +83,7 @@ def _make_window(window, n_fft: int) -> np.ndarray:
         if window == "hann":
             return sqrt_hann(n_fft) ** 2
         raise ValueError(f"unknown window {window!r}; expected 'sqrt_hann', 'hann' or an array.")
-    window = np.asarray(window, dtype=np.float64)
+    window = np.array(window, dtype=np.float64)  # a copy: it is made read-only
     if window.shape != (n_fft,):
         raise ValueError(f"window must have shape ({n_fft},); got {window.shape}.")
     return window

@@ -62,3 +62,24 @@ def test_bad_input():
         aj.istft(jnp.zeros((2, 257, 10), jnp.complex64), length=10_000)
     with pytest.raises(ValueError, match="overlap-add"):
         aj.StftConfig(n_fft=512, hop=512, window=np.r_[np.ones(256), np.zeros(256)])
+
+
+def test_stft_config_is_immutable_hashable_and_leaves_the_callers_window_alone():
+    """Kills: a settable field (a jit-static config changed after its programs were cached), the window shared
+    with the caller (made read-only under them, or changed by them afterwards), equality by identity."""
+    import dataclasses
+
+    import pytest
+
+    from armear_jax.stft import sqrt_hann
+
+    window = sqrt_hann(64)
+    config = aj.StftConfig(n_fft=64, hop=16, window=window)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.hop = 32
+    with pytest.raises(ValueError):
+        config.window[0] = 1.0
+    window[0] = 0.5  # the caller's array stays theirs
+    assert config.window[0] == 0.0
+    assert config == aj.StftConfig(n_fft=64, hop=16) and hash(config) == hash(aj.StftConfig(n_fft=64, hop=16))
+    assert config != aj.StftConfig(n_fft=64, hop=16, window="hann")
