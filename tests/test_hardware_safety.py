@@ -1,4 +1,4 @@
-"""Issue 28: the real arm safe on every path, against the strict fake of kortex_api (tests/fake_kortex.py).
+"""The real arm safe on every path, against the strict fake of kortex_api (tests/fake_kortex.py).
 
 Continuous joints across 0/360 deg, our own action's END only, the same checks as the planner (and the
 arm's ValidateWaypointList), Stop on every signal and exception (one subprocess for the signals), device
@@ -22,10 +22,11 @@ import pytest
 
 from armear_jax.arm.kinematics import build_arm, forward_kinematics
 from armear_jax.arm.poses import named_pose
-from armear_jax.arm.safety import Environment, Margins, plan_trajectory
+from armear_jax.arm import safety
+from armear_jax.arm.safety import Environment, Margins, plan_trajectory, validate_turns
 from hardware.kortex_arm import (MAX_TURN_DEG, KortexArm, KortexDeviceError, KortexError, KortexSettings,
-                                 MotionAborted, MotionFailed, UnsafeMotionError, _check_turns, device_error,
-                                 joint_targets_deg, part_targets_deg)
+                                 MotionAborted, MotionFailed, UnsafeMotionError, device_error, joint_targets_deg,
+                                 part_targets_deg)
 from tests import fake_kortex as fk
 from tests.fake_kortex import FakeRobot, server_error
 
@@ -145,20 +146,20 @@ def test_a_sent_goal_must_differ_from_the_latest_measured_angle_by_the_planned_c
     goal = np.deg2rad(measured - [360, 0, 0, 360, 0, 0, 0]) + delta  # the library's angles: -10 -> +10, -130 -> -140
     target = joint_targets_deg(measured, delta, goal)
     np.testing.assert_allclose(target, [370.0, 15.0, 180.0, 220.0, 0.0, 55.0, 90.0], atol=1e-9)
-    _check_turns(target, measured, np.rad2deg(delta), 1.0, 150.0)  # passes
+    validate_turns(target, measured, np.rad2deg(delta), 1.0, 150.0)  # passes
     modulo = np.mod(target, 360.0)  # joint 1 sent as 10: a -340 deg turn for an arm that takes the literal value
-    with pytest.raises(ValueError, match=r"refused, nothing sent: joint 1 would be sent 10.00 deg from a measured "
-                                         r"350.00 deg, a turn of -340.00 deg where the plan turns it \+20.00 deg"):
-        _check_turns(modulo, measured, np.rad2deg(delta), 1.0, 150.0)
+    with pytest.raises(ValueError, match=r"joint 1 would be sent 10.00 deg from a measured 350.00 deg, a turn of "
+                                         r"-340.00 deg where the plan turns it \+20.00 deg"):
+        validate_turns(modulo, measured, np.rad2deg(delta), 1.0, 150.0)
     moved = measured + [0, 0, 0, 0, 0, 2.0, 0]  # joint 6 moved 2 deg after the target was built
     with pytest.raises(ValueError, match=r"joint 6 would be sent 55.00 deg from a measured 57.00 deg.*"
                                          r"did the arm move since the checks"):
-        _check_turns(target, moved, np.rad2deg(delta), 1.0, 150.0)
+        validate_turns(target, moved, np.rad2deg(delta), 1.0, 150.0)
     far = np.deg2rad([151.0, 0, 0, 0, 0, 0, 0])
     with pytest.raises(ValueError, match=r"joint 1 would be sent 501.00 deg from a measured 350.00 deg, a turn of "
                                          r"\+151.00 deg: one command turns a continuous joint at most 150.0 deg"):
-        _check_turns(joint_targets_deg(measured, far, np.deg2rad(measured) + far), measured, 151.0 * np.eye(7)[0],
-                     1.0, 150.0)
+        validate_turns(joint_targets_deg(measured, far, np.deg2rad(measured) + far), measured,
+                       151.0 * np.eye(7)[0], 1.0, 150.0)
 
 
 def test_the_angles_are_read_again_just_before_sending(monkeypatch, model):
@@ -350,6 +351,49 @@ def test_the_arm_checks_with_the_planners_environment_and_margins_never_weaker(m
         with pytest.raises(UnsafeMotionError, match="from the talker's face"):
             arm.move(times, waypoints, environment=Environment(), margins=Margins(standoff=0.0))
     assert robot.motion_calls() == [] and "ValidateWaypointList" not in robot.names()
+
+
+MOVE_CHECKS = ("validate_trajectory", "validate_start", "validate_straight_line", "check_pose", "check_trajectory",
+               "validate_turns")
+
+
+class Refused(Exception):
+    pass
+
+
+@pytest.mark.parametrize("check", MOVE_CHECKS)
+def test_a_move_cannot_reach_the_arm_without_each_safety_check(monkeypatch, model, check):
+    """Each `armear_jax.arm.safety` check `move` relies on, made to refuse: the move raises that refusal and
+    nothing is sent. Kills the mutant that drops any one of these calls from the motion path."""
+    robot = _robot(monkeypatch)
+
+    def refuse(*args, **kwargs):
+        raise Refused(check)
+
+    monkeypatch.setattr(f"hardware.kortex.motion.{check}", refuse)
+    with KortexArm(model=model) as arm:
+        times, waypoints = _to_face_detection(arm)
+        with pytest.raises(Refused, match=check):
+            arm.move(times, waypoints)
+    assert "ExecuteWaypointTrajectory" not in robot.names() and "ExecuteAction" not in robot.names()
+
+
+def test_every_part_of_a_split_move_is_checked_before_it_is_sent(monkeypatch, model, turns_only):
+    """A 170 deg turn of joint 3 goes as two commands: each is preceded by its own start and turn checks, on
+    angles read after the previous part arrived."""
+    calls = []
+    for name in ("validate_start", "validate_turns"):
+        def spy(*args, _name=name, **kwargs):
+            calls.append(_name)
+            return getattr(safety, _name)(*args, **kwargs)
+        monkeypatch.setattr(f"hardware.kortex.motion.{name}", spy)
+    q_deg = np.array(HOME_DEG)
+    q_deg[2] = 100.0
+    robot = _robot(monkeypatch, q_deg=q_deg)
+    robot.on_execute = lambda: calls.append("execute")
+    with KortexArm(model=model, settings=QUICK) as arm:
+        arm.move(*_plan_joint(arm, 2, 270.0))
+    assert calls == ["validate_start", "validate_turns", "execute", "validate_start", "validate_turns", "execute"]
 
 
 def test_the_pipeline_hands_its_environment_and_margins_to_the_arm(model):

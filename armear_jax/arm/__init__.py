@@ -42,6 +42,14 @@ from armear_jax.arm.safety import check_pose as check_pose
 from armear_jax.arm.safety import check_trajectory as check_trajectory
 from armear_jax.arm.safety import clearances as clearances
 from armear_jax.arm.safety import plan_trajectory as plan_trajectory
+from armear_jax.arm.safety import densify as densify
+from armear_jax.arm.safety import min_duration as min_duration
+from armear_jax.arm.safety import strictest_environments as strictest_environments
+from armear_jax.arm.safety import strictest_margins as strictest_margins
+from armear_jax.arm.safety import validate_start as validate_start
+from armear_jax.arm.safety import validate_straight_line as validate_straight_line
+from armear_jax.arm.safety import validate_trajectory as validate_trajectory
+from armear_jax.arm.safety import validate_turns as validate_turns
 from armear_jax.numerics import segment_distance as segment_distance
 from armear_jax.arm.scene import build_scene as build_scene
 from armear_jax.arm.scene import scene_assets as scene_assets
