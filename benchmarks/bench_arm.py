@@ -1,6 +1,6 @@
 """Benchmark arm kinematics and IK against their peers in one run.
 
-    python -m benchmarks.bench_arm
+    python -m benchmarks.bench_arm [--json benchmarks/results/arm_cpu.json]   # rows as `benchmarks.record`
 
 Forward kinematics of 256 poses (mic positions and tool frames): our chain backend and our
 MJX backend (jitted, vmapped), C MuJoCo's `mj_kinematics` in a Python loop, and
@@ -10,6 +10,7 @@ targets (8 starts, 80 LM steps), median time and success rate. Compile time excl
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 
@@ -21,6 +22,10 @@ URDF = os.path.join(os.path.dirname(__file__), "..", "tests", "data", "gen3", "G
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    args = parser.parse_args()
+
     import jax
     import jax.numpy as jnp
     import mujoco
@@ -78,6 +83,17 @@ def main() -> None:
         successes += int(result.status) == A.IkStatus.SUCCESS
     print(f"\n| IK, 50 random reachable targets, 8 starts x 80 LM steps | median {np.median(times) * 1e3:.1f} ms | "
           f"max {np.max(times) * 1e3:.1f} ms | success {successes}/50 (< 1 mm, < 1 deg) |")
+    if args.json:
+        from benchmarks.record import row, write_results
+
+        measured = "256 random joint vectors [256, 7] -> mic positions [256, 16, 3] (float32)"
+        json_rows = [row(name, measured, base, t, name, table="fk", ours_compile_s=rows[0][2], peer_compile_s=c)
+                     for name, t, c in rows[1:]]
+        json_rows.append(row("IK, 50 random reachable targets, 8 starts x 80 LM steps", "targets: end-effector "
+                             "position [3] and rotation [3, 3]; starts [8, 7]", float(np.median(times)), table="ik",
+                             max_s=float(np.max(times)), successes=successes, targets=50,
+                             success="< 1 mm and < 1 deg"))
+        write_results(args.json, "arm", json_rows, ours="ours, chain backend (jit + vmap)")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ same inputs and the same grids. Results print as a Markdown table and go to `--j
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -277,9 +276,56 @@ def bench_registries(mics, mixture, masks, repeats: int) -> list[dict]:
     t_loop = t_loop * spec.shape[-1] / sample
     rows.append({"task": f"GEVD-MUSIC map [T, G], A+B, 2,562 directions, {spec.shape[-1]} frames",
                  "loop_reference_s": t_loop, "ours_s": t_ours, "ratio_vs_loop": t_loop / t_ours,
-                 "compile_s": compile_s})
+                 "compile_s": compile_s, "measured": f"online SCMs of STFT [8, {hi - lo}, {spec.shape[-1]}] (bins "
+                 f"{lo}..{hi - 1}) -> map [{spec.shape[-1]}, {grid.shape[0]}]"})
     print(f"  {rows[-1]['task']}: loop {t_loop:.1f} s ({sample} frames measured), ours {t_ours * 1e3:.0f} ms "
           f"({t_loop / t_ours:.0f}x)", flush=True)
+    return rows
+
+
+def json_rows(results: dict) -> list[dict]:
+    """The rows of `results` as `benchmarks.record` rows (one per comparison, with what was measured)."""
+    from benchmarks.record import row
+
+    rows = []
+    for r in results["srp"]:
+        channels = 16 if r["task"].startswith("SRP-PHAT 16") else 8
+        grid = r["task"].rsplit(" ", 1)[-1]
+        shape = f"STFT [{channels}, 257, {r['frames']}], 256 non-DC bins, {grid} directions"
+        rows.append(row(r["task"], f"{shape}; frame-summed map [G]", r["ours_integrated_s"], r["pra_s"],
+                        "pyroomacoustics SRP.locate_sources", table="srp", variant="integrated",
+                        compile_s=r["compile_s"]))
+        rows.append(row(r["task"], f"{shape}; per-frame map [T, G]", r["ours_per_frame_map_s"],
+                        r["pra_per_frame_map_s"], "pyroomacoustics SRP.locate_sources, one frame at a time "
+                        "(16 frames measured, scaled to T)", table="srp", variant="per-frame map"))
+        rows.append(row(r["task"], f"{shape}; whitened per-frame map [T, G] (the paper's SSL)",
+                        r["ours_whitened_per_frame_s"], table="srp", variant="whitened per-frame"))
+    m = results["mvdr"]
+    if m:
+        rows.append(row("MVDR 16 ch, 3 s (STFT, SCMs, weights, apply, iSTFT)", "signal [16, 48000] and masks "
+                        "[16, 257, 376] -> output [48000]", m["ours_s"], m["numpy_s"], "NumPy/SciPy, vectorised",
+                        table="mvdr", compile_s=m["compile_s"], output_correlation=m["output_correlation"]))
+        rows.append(row("MVDR weights from the SCMs (257 bins, 16 ch)", "SCMs [257, 16, 16] x 2 -> weights [257, 16]",
+                        m["ours_weights_s"], m["loop_reference_weights_s"], "loop reference of tests/reference.py",
+                        table="mvdr"))
+        if "ours_stage_s" in m:
+            rows.append(row("MVDR from the STFT and masks (SCMs, weights, apply)", "STFT [16, 257, 376] and masks "
+                            "[16, 257, 376] -> output [257, 376]", m["ours_stage_s"], m["loop_reference_stage_s"],
+                            "loop reference of tests/reference.py", table="mvdr"))
+            rows.append(row("the two SCMs alone (per-bin Gram of [257, 16, T], twice)", "STFT [16, 257, 376] and "
+                            "masks -> SCMs [257, 16, 16] x 2", m["ours_scms_s"], m["numpy_scms_s"],
+                            "NumPy batched complex matmul (BLAS)", table="mvdr"))
+    for r in results["registries"]:
+        measured = r.get("measured", "SCMs [257, 16, 16] x 2 -> weights [257, 16]")
+        peer = "loop reference of tests/reference.py" + (" (4 frames measured, scaled to T)"
+                                                         if r["task"].startswith("GEVD") else "")
+        rows.append(row(r["task"], measured, r["ours_s"], r["loop_reference_s"], peer, table="mvdr",
+                        compile_s=r["compile_s"]))
+    if results["batch"]:
+        b = results["batch"]
+        rows.append(row(b["task"], "per mixture: STFT of [16, 48000], whitened SRP on A+B, ring 360, median azimuth, "
+                        "MVDR and iSTFT", b["seconds"], table="batch", mixtures_per_s=b["mixtures_per_s"],
+                        compile_s=b["compile_s"]))
     return rows
 
 
@@ -335,8 +381,9 @@ def main() -> None:
         print(f"\n| {b['task']} | {b['seconds']:.3f} s | **{b['mixtures_per_s']:.0f} mixtures/s** | compile "
               f"{b['compile_s']:.1f} s |")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+        from benchmarks.record import write_results
+
+        write_results(args.json, "core", json_rows(results), repeats=args.repeats)
 
 
 if __name__ == "__main__":

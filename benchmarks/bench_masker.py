@@ -134,10 +134,17 @@ def main() -> None:
         ratio = f"**{base / r['seconds']:.2f}x**" if base else ""
         print(f"| {r['variant']} ({r['device']}) | {r['seconds'] * 1e3:.1f} | {frames / r['seconds']:,.0f} | {peak} | {ratio} |")
     if args.json:
-        tmp = args.json + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump({"machine": machine(), "args": vars(args), "results": results}, f, indent=2)
-        os.replace(tmp, args.json)
+        from benchmarks.record import row, write_results
+
+        measured = (f"one training step (forward, backward, clipping, AdamW), 2 x BLSTM {args.hidden}, batch "
+                    f"{args.batch} x {args.frames} frames x 257 bins")
+        torch_result = next((r for r in results if r["variant"] == "torch"), {})
+        rows = []
+        for r in results:
+            rows.append(row(r["variant"], measured, r.get("seconds"), base, "PyTorch" if base else None,
+                            table="masker", frames_per_step=frames, **{k: v for k, v in r.items() if k != "seconds"}))
+        write_results(args.json, "masker", rows, config={k: v for k, v in vars(args).items() if k != "json"},
+                      torch=torch_result.get("version"))
 
 
 if __name__ == "__main__":

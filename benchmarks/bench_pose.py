@@ -1,6 +1,6 @@
 """Benchmark pose optimisation: gradient (ours) against a gradient-free user's peer, in one run.
 
-    python -m benchmarks.bench_pose
+    python -m benchmarks.bench_pose [--json benchmarks/results/pose_cpu.json]   # rows as `benchmarks.record`
 
 Scene: the paper's overall setting (talker 1.5 m at 60°, drill noise 2 m at 250°, 0 dB on sub-array A).
 Ours: `optimise_pose`, 16 starts x 200 Adam steps through MJX kinematics and the room model with
@@ -13,11 +13,13 @@ SINR objective and for the distortion-aware SDR objective (`objective="sdr"`). F
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
 
 from benchmarks.bench_core import machine
+from benchmarks.record import row, write_results
 
 
 def _setting():
@@ -34,7 +36,7 @@ def _setting():
     return world, model, environment, A.listening_pose(model, np.asarray(world.face), look, environment).q
 
 
-def bench(objective: str) -> None:
+def bench(objective: str) -> list[dict]:
     import jax
     import jax.numpy as jnp
     from scipy.optimize import minimize
@@ -87,9 +89,15 @@ def bench(objective: str) -> None:
     print(f"| peer: SciPy L-BFGS-B, finite differences, 16 starts in a loop | {peer:.2f} s | {best:.2f} dB | "
           f"{evaluations} |")
     print(f"\nratio (peer time / ours): {peer / ours:.1f}x; target: ours within 5 s on the 2-core CPU after compilation")
+    measured = (f"objective {objective}, the paper's overall setting; 16 starts [16, 7], best safe pose; ours 200 Adam "
+                "steps per start (median of 3 runs), the peer L-BFGS-B (maxiter 200) one start after another")
+    return [row(f"optimise one pose, {objective}", measured, ours, peer, "SciPy L-BFGS-B, finite differences",
+                table="pose", objective=objective, compile_s=compile_s - ours, paper_score_db=paper_score,
+                ours_score_db=float(result.score), peer_score_db=best, ours_gradients=16 * 200,
+                peer_evaluations=int(evaluations))]
 
 
-def bench_rendered(realisations: int = 2, steps: int = 12) -> None:
+def bench_rendered(realisations: int = 2, steps: int = 12) -> list[dict]:
     """The rendered objective: one gradient by `jax.grad` against central finite differences (14 more
     evaluations of the same jitted objective, what a user without autodiff needs), and the refinement the
     study runs (the paper's pose and two more starts x `steps` Adam steps)."""
@@ -140,13 +148,24 @@ def bench_rendered(realisations: int = 2, steps: int = 12) -> None:
           f"{first - refine:.1f} s); its objective {result.trace[0, result.start]:.2f} dB at the best start -> "
           f"{result.score:.2f} dB; on {realisations} held-out draws {before:.2f} -> {after:.2f} dB |")
     print(f"\nratio (finite differences / jax.grad): {peer / ours:.1f}x")
+    measured = f"rendered SI-SDR of 1 s of speech, order 6 + the diffuse tail, {realisations} realisations; q [7]"
+    return [row("one gradient of the rendered SI-SDR", measured, ours, peer,
+                "central finite differences (14 evaluations of the same jitted objective)", table="rendered"),
+            row(f"refinement, 3 starts x {steps} Adam steps (the study's)", measured, refine, table="rendered",
+                compile_s=first - refine, objective_start_db=float(result.trace[0, result.start]),
+                objective_end_db=float(result.score), held_out_start_db=float(before),
+                held_out_end_db=float(after))]
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    args = parser.parse_args()
     print(f"machine: {machine()}", flush=True)
-    for objective in ("sinr", "sdr"):
-        bench(objective)
-    bench_rendered()
+    rows = [r for objective in ("sinr", "sdr") for r in bench(objective)]
+    rows += bench_rendered()
+    if args.json:
+        write_results(args.json, "pose", rows)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Benchmark the cost of the `lab` realism preset against `ideal` in the simulator, in one run.
 
     python -m benchmarks.bench_realism              # this machine, median of 5 runs per row
-    python -m benchmarks.bench_realism --repeat 10 --json benchmarks/results_realism_cpu.json
+    python -m benchmarks.bench_realism --repeat 10 --json benchmarks/results/realism_cpu.json
 
 Scene: the paper's 5 x 5 x 2.75 m room, RT60 0.4 s, the arm's base at its centre; the arm in pose Stat. 1 with
 its 16 mics; a loudspeaker talker 1.5 m away at 135°, 0.8 m high, facing the base (the same pattern on both
@@ -30,7 +30,9 @@ import subprocess
 
 import numpy as np
 
-from benchmarks.bench_core import machine, timed, write_json
+from benchmarks.bench_core import machine, timed
+from benchmarks.record import row as record_row
+from benchmarks.record import write_results
 
 FS = 16000
 RIR_SECONDS = 0.45
@@ -147,21 +149,21 @@ def main() -> None:
     print()
     print("| row | ideal | lab | lab / ideal | first call, ideal | first call, lab |")
     print("|---|---|---|---|---|---|")
-    results = dict(info, rows=[])
+    json_rows = []
     for name, t_i, t_l, first_i, first_l, note in rows:
         ratio = f"**{t_l / t_i:.2f}x**" if not note else f"- ({note})"
         print(f"| {name} | {t_i * 1e3:.2f} ms | {t_l * 1e3:.2f} ms | {ratio} | {first_i:.1f} s | {first_l:.1f} s |")
-        entry = dict(row=name, ideal_s=t_i, lab_s=t_l, first_call_ideal_s=first_i, first_call_lab_s=first_l)
+        entry = record_row(name, f"{name}; the paper's room, arm in Stat. 1, talker 1.5 m at 135 deg", t_l,
+                           None if note else t_i, None if note else "the `ideal` preset", table="realism",
+                           ideal_s=t_i, lab_s=t_l, first_call_ideal_s=first_i, first_call_lab_s=first_l)
         if note:
-            entry.update(note=note, lab_over_lab_rir=t_l / rir_lab[1])
-        else:
-            entry["lab_over_ideal"] = t_l / t_i
-        results["rows"].append(entry)
+            entry.update(note=note, lab_rir_s=rir_lab[1], lab_over_lab_rir=t_l / rir_lab[1])
+        json_rows.append(entry)
     print()
     print("First call: compile plus one run (the ideal and lab sides of rows 1-2 share one jitted function, "
           "recompiled for the scatterers; row 3's scenes differ in a static field, so each compiles its own).")
     if args.json:
-        write_json(args.json, results)
+        write_results(args.json, "realism", json_rows, repeat=args.repeat)
 
 
 if __name__ == "__main__":

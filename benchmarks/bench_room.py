@@ -18,7 +18,8 @@ import argparse
 
 import numpy as np
 
-from benchmarks.bench_core import machine, timed, write_json
+from benchmarks.bench_core import machine, timed
+from benchmarks.record import row, write_results
 
 SIZE = (6.0, 5.0, 3.0)
 RT60 = 0.4
@@ -61,7 +62,7 @@ def main() -> None:
     room = R.shoebox(SIZE, rt60=RT60, corner=(0.0, 0.0, 0.0))
     alpha = float(room.absorption[0])
     mics, sources = jnp.asarray(mics_np, jnp.float32), jnp.asarray(sources_np, jnp.float32)
-    results = {"machine": machine(), "rows": []}
+    json_rows = []
 
     def rir_fn(order, length, tail):
         def one(source, key):
@@ -133,21 +134,27 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for name, theirs, ours, compile_s in rows:
         print(f"| {name} | {theirs * 1e3:.1f} ms | {ours * 1e3:.2f} ms | **{theirs / ours:.1f}x** | {compile_s:.1f} s |")
-        results["rows"].append(dict(task=name, pyroomacoustics_s=theirs, ours_s=ours, compile_s=compile_s))
+        measured = ("transfer functions [2, 256, 16] (2 sources, 256 non-DC bins, 16 mics)"
+                    if name.startswith("transfer") else "RIRs [2, 16, L] (2 sources, 16 mics; L in the task)")
+        json_rows.append(row(name, f"{measured}, room {SIZE} m, RT60 {RT60} s", ours, theirs,
+                             "pyroomacoustics ShoeBox (room, image sources, RIRs)", table="room", compile_s=compile_s))
     print()
     print("| gradient w.r.t. the 16 mic positions | forward | gradient | gradient / forward | compile |")
     print("|---|---|---|---|---|")
     for name, fwd, grad, compile_s in grads:
         print(f"| {name} | {fwd * 1e3:.2f} ms | {grad * 1e3:.2f} ms | **{grad / fwd:.2f}x** | {compile_s:.1f} s |")
-        results["rows"].append(dict(task=f"gradient: {name}", forward_s=fwd, gradient_s=grad))
+        json_rows.append(row(name, "gradient of the summed power w.r.t. the mic positions [16, 3] (ours) against "
+                             "the forward pass (peer)", grad, fwd, "the forward pass", table="gradient",
+                             compile_s=compile_s))
     if batch_row:
         b, t, c = batch_row
         print()
         print(f"batch of {b} scenes (16 mics, order 6 + tail, {default_length} samples): {t * 1e3:.1f} ms, "
               f"{b / t:.0f} scenes/s (compile {c:.1f} s)")
-        results["batch"] = dict(scenes=b, seconds=t, scenes_per_s=b / t, compile_s=c)
+        json_rows.append(row(f"batch of {b} scenes", f"RIRs [{b}, 16, {default_length}] (16 mics, order 6 + tail), "
+                             "vmapped", t, table="batch", scenes=b, scenes_per_s=b / t, compile_s=c))
     if args.json:
-        write_json(args.json, results)
+        write_results(args.json, "room", json_rows)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Benchmark the simulated wrist camera and the face detectors in one run.
 
-    python -m benchmarks.bench_vision
+    python -m benchmarks.bench_vision [--json benchmarks/results/vision_cpu.json]   # rows as `benchmarks.record`
 
 Scene: the talker's poster 1.0 m in front of the camera in the face-detection pose. Times the
 MuJoCo renders (640 x 480 colour, 480 x 270 depth, headless EGL), the 3-D localisation from 5
@@ -10,6 +10,7 @@ cascade (the peer) on the same frame; prints medians and the ratio to Haar.
 
 from __future__ import annotations
 
+import argparse
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -22,6 +23,10 @@ def _median(fn, repeats: int = 20) -> float:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    args = parser.parse_args()
+
     from armear_jax import arm as A
     from armear_jax import vision as V
     from benchmarks.bench_core import machine
@@ -52,6 +57,16 @@ def main() -> None:
     print("|---|---|---|")
     for name, t, ratio in rows:
         print(f"| {name} | {t * 1e3:.1f} ms | {'' if ratio is None else f'**{ratio:.1f}x**'} |")
+    if args.json:
+        from benchmarks.record import row, write_results
+
+        frame = f"RGB frame {list(capture.rgb.shape)}"
+        measured = {"capture": "colour render 640 x 480 and depth render(s), depth noise, FK",
+                    "detect": f"one {frame}", "3-D": "5 depth frames and the face box"}
+        write_results(args.json, "vision", [
+            row(name, next(v for k, v in measured.items() if name.startswith(k)), t,
+                None if ratio is None else t_haar, None if ratio is None else "OpenCV Haar cascade", table="vision")
+            for name, t, ratio in rows])
 
 
 if __name__ == "__main__":

@@ -20,8 +20,11 @@ for bidir in (True, False):
 PY
 # PART=bench runs the checks and benchmarks, PART=train the training; unset runs both (over 10 minutes).
 if [ "${PART:-bench}" != train ]; then
-timeout 150 python -m benchmarks.bench_room --batch 256 --json "$OUT/results_room_gpu.json" 2>&1 | grep -v warp | tail -20
-timeout 220 python -m benchmarks.bench_masker --json "$OUT/results_masker_gpu.json" 2>&1 | tail -8
+# Each writes benchmarks/results/<name>_gpu_h100.json's schema (commit, device, versions; `benchmarks.record`);
+# copy them into benchmarks/results/ and run `python -m benchmarks.tables` to update the READMEs.
+timeout 150 python -m benchmarks.bench_room --batch 256 --json "$OUT/room_gpu_h100.json" 2>&1 | grep -v warp | tail -20
+timeout 220 python -m benchmarks.bench_masker --json "$OUT/masker_gpu_h100.json" 2>&1 | tail -8
+timeout 220 python -m benchmarks.bench_core --repeats 10 --batch 256 --json "$OUT/core_gpu_h100.json" 2>&1 | tail -20
 fi
 if [ "${PART:-train}" != bench ]; then
 python -m training.main --config small --workdir "$OUT/small" --time-limit "${TRAIN_SECONDS:-180}" \

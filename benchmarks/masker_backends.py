@@ -1,4 +1,4 @@
-"""Where do the cuDNN and scan LSTM backends disagree? One factor at a time, on the GPU (issue 26).
+"""Where do the cuDNN and scan LSTM backends disagree? One factor at a time, on the GPU.
 
     python -m benchmarks.masker_backends [--json PATH]
 
@@ -161,9 +161,12 @@ def main(argv=None) -> None:
         numbers = {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in row.items()
                    if " vs " in k or k == "error"}
         print(f"[{index}] {case['label']}: {verdict} {numbers}", flush=True)
-        if args.json:
+        if args.json:  # agreement, not speed: each row's max |difference| per pair of programs
+            from benchmarks.record import provenance
+
             with open(args.json + ".tmp", "w") as f:
-                json.dump({"jax": jax.__version__, "device": str(jax.devices()[0]), "rows": rows}, f, indent=1)
+                json.dump({"benchmark": "masker_backends", **provenance(), "ratio": None, "agree_below": AGREE,
+                           "rows": rows}, f, indent=1)
             os.replace(args.json + ".tmp", args.json)
 
 
