@@ -132,6 +132,8 @@ from armear_jax.stft import (
 from armear_jax.synthetic import (
     SUBARRAYS as SUBARRAYS,
     example_array as example_array,
+    example_recording as example_recording,
+    example_scms as example_scms,
     fractional_delay as fractional_delay,
     plane_wave as plane_wave,
     point_source as point_source,

@@ -135,11 +135,8 @@ def output_snr(weights: jax.Array, phi_xx: jax.Array, phi_bb: jax.Array) -> jax.
     """Broadband output SNR ``Σ_f w^H Φ_XX w / Σ_f w^H Φ_BB w`` (linear) of ``[F, C]`` weights.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> rng = np.random.default_rng(0)
-    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
-    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
-    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
-    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> from armear_jax.synthetic import example_scms
+    >>> d, phi_xx, phi_bb = example_scms(257, 4)  # [F, C] steering; rank-1 speech, full-rank noise SCMs
     >>> snr = output_snr(mvdr_weights(phi_xx, phi_bb, 0), phi_xx, phi_bb)
     >>> snr.shape, bool(snr > output_snr(jnp.zeros((257, 4), d.dtype).at[:, 0].set(1), phi_xx, phi_bb))
     ((), True)
@@ -157,11 +154,8 @@ def mvdr_weights_per_reference(phi_xx: jax.Array, phi_bb: jax.Array, loading: fl
     (reference selection, the paper's minimum WER over reference channels).
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> rng = np.random.default_rng(0)
-    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
-    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
-    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
-    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> from armear_jax.synthetic import example_scms
+    >>> d, phi_xx, phi_bb = example_scms(257, 4)  # [F, C] steering; rank-1 speech, full-rank noise SCMs
     >>> weights = mvdr_weights_per_reference(phi_xx, phi_bb)
     >>> weights.shape
     (4, 257, 4)
@@ -223,11 +217,8 @@ def beamformer_weights(phi_xx: jax.Array, phi_bb: jax.Array, reference: int | ja
     ``"mvdr"`` is `mvdr_weights`; the others index their every-reference weights.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> rng = np.random.default_rng(0)
-    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
-    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
-    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
-    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> from armear_jax.synthetic import example_scms
+    >>> d, phi_xx, phi_bb = example_scms(257, 4)  # [F, C] steering; rank-1 speech, full-rank noise SCMs
     >>> beamformer_weights(phi_xx, phi_bb, 0, "mwf").shape
     (257, 4)
     >>> bool(jnp.all(beamformer_weights(phi_xx, phi_bb, 0, "mvdr") == mvdr_weights(phi_xx, phi_bb, 0)))
@@ -257,11 +248,8 @@ def predicted_distortion(phi_xx: jax.Array, phi_bb: jax.Array, reference: int = 
     the distortion is zero and target / noise is the narrow-band output SINR.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> rng = np.random.default_rng(0)
-    >>> d = jnp.asarray(np.exp(1j * rng.uniform(-np.pi, np.pi, (257, 4))))  # [F, C] talker steering
-    >>> b = rng.standard_normal((257, 4, 8)) + 1j * rng.standard_normal((257, 4, 8))
-    >>> phi_xx = jnp.einsum("fc,fd->fcd", d, jnp.conj(d))  # rank-1 speech SCM
-    >>> phi_bb = jnp.asarray(b @ np.conj(np.swapaxes(b, 1, 2)) / 8)  # full-rank noise SCM
+    >>> from armear_jax.synthetic import example_scms
+    >>> d, phi_xx, phi_bb = example_scms(257, 4)  # [F, C] steering; rank-1 speech, full-rank noise SCMs
     >>> target, distortion, noise = predicted_distortion(phi_xx, phi_bb, reference=0)
     >>> target.shape, distortion.shape, noise.shape
     ((257,), (257,), (257,))

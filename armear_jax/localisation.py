@@ -158,12 +158,8 @@ def srp_phat_map(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     Uses the instantaneous cross-spectra ``Y_u Y_v^*`` with PHAT, no mask and no whitening.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> from armear_jax.grids import azimuth_ring
-    >>> from armear_jax.stft import stft
-    >>> from armear_jax.synthetic import example_array, plane_wave
-    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
-    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
-    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> from armear_jax.synthetic import example_recording
+    >>> mics, ring, y = example_recording()  # [16, 3] m; [36, 3], 10° apart; [16, 257, 33] from ring[9] = 90°
     >>> weights = srp_weights(mics, ring)
     >>> power = srp_phat_map(y, weights)
     >>> power.shape
@@ -187,12 +183,8 @@ def srp_phat_integrated(stft: jax.Array, weights: SrpWeights) -> jax.Array:
     ``F' C² G``, independent of T.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> from armear_jax.grids import azimuth_ring
-    >>> from armear_jax.stft import stft
-    >>> from armear_jax.synthetic import example_array, plane_wave
-    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
-    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
-    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> from armear_jax.synthetic import example_recording
+    >>> mics, ring, y = example_recording()  # [16, 3] m; [36, 3], 10° apart; [16, 257, 33] from ring[9] = 90°
     >>> weights = srp_weights(mics, ring)
     >>> power = srp_phat_integrated(y, weights)
     >>> power.shape, int(jnp.argmax(power))
@@ -349,12 +341,8 @@ def localisation_map(stft: jax.Array, mask: jax.Array, weights: SrpWeights, alph
     """The named localiser's map ``[T, G]`` (`LOCALISERS`): ``[C, F, T], [F, T] -> [T, G]``.
 
     >>> import jax.numpy as jnp, numpy as np
-    >>> from armear_jax.grids import azimuth_ring
-    >>> from armear_jax.stft import stft
-    >>> from armear_jax.synthetic import example_array, plane_wave
-    >>> mics, ring = example_array(), azimuth_ring(36)  # [16, 3] metres; [36, 3], 10° apart
-    >>> talker = jnp.asarray(np.random.default_rng(0).standard_normal(4000), jnp.float32)
-    >>> y = stft(plane_wave(talker, mics, ring[9]))  # white noise from ring[9] = 90°: [16, 257, 33]
+    >>> from armear_jax.synthetic import example_recording
+    >>> mics, ring, y = example_recording()  # [16, 3] m; [36, 3], 10° apart; [16, 257, 33] from ring[9] = 90°
     >>> weights = srp_weights(mics, ring)
     >>> sorted(LOCALISERS)
     ['gevd-music', 'srp-phat', 'whitened-srp-phat']

@@ -22,6 +22,8 @@ __all__ = [
     "point_source",
     "speech_like",
     "example_array",
+    "example_scms",
+    "example_recording",
     "SUBARRAYS",
 ]
 
@@ -122,3 +124,28 @@ def example_array(dtype=jnp.float32) -> jax.Array:
         _square([0.46, 0.0, 0.43], [1, 0, 0]),
     ]
     return jnp.asarray(np.concatenate(groups), dtype)
+
+
+def example_scms(num_bins: int = 257, num_mics: int = 4, snapshots: int = 8, seed: int = 0):
+    """A rank-1 speech SCM and a full-rank noise SCM for examples: ``(d [F, C], phi_xx [F, C, C], phi_bb [F, C, C])``.
+
+    ``d`` has unit-modulus entries of random phase; ``phi_xx = d d^H``; ``phi_bb`` is the sample SCM of
+    `snapshots` complex Gaussian snapshots (full rank when ``snapshots >= C``). Complex128 NumPy draws, jnp out.
+    """
+    rng = np.random.default_rng(seed)
+    d = np.exp(1j * rng.uniform(-np.pi, np.pi, (num_bins, num_mics)))
+    b = rng.standard_normal((num_bins, num_mics, snapshots)) + 1j * rng.standard_normal((num_bins, num_mics, snapshots))
+    phi_xx = np.einsum("fc,fd->fcd", d, np.conj(d))
+    phi_bb = b @ np.conj(np.swapaxes(b, 1, 2)) / snapshots
+    return jnp.asarray(d), jnp.asarray(phi_xx), jnp.asarray(phi_bb)
+
+
+def example_recording(num_samples: int = 4000, azimuths: int = 36, source: int = 9, seed: int = 0):
+    """White noise from one ring direction at `example_array`, for examples: ``(mics [16, 3], ring [G, 3],
+    stft [16, F, T])`` with ``G = azimuths`` directions 360/G degrees apart and the source at ``ring[source]``."""
+    from armear_jax.grids import azimuth_ring
+    from armear_jax.stft import stft
+
+    mics, ring = example_array(), azimuth_ring(azimuths)
+    talker = jnp.asarray(np.random.default_rng(seed).standard_normal(num_samples), jnp.float32)
+    return mics, ring, stft(plane_wave(talker, mics, ring[source]))
