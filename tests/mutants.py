@@ -108,7 +108,7 @@ MUTANTS = (
              "    return 1.0 + jnp.conj(cplx(-prefactor * jnp.sin(phase), prefactor * jnp.cos(phase)) * total)"),),
            ("tests/test_scattering.py::test_sphere_matches_the_exact_series_up_to_4_khz",)),
     Mutant("room_tone_ignores_rating", "the room tone's level does not follow its RC rating",
-           "armear_jax/room/realism.py",
+           "armear_jax/room/realism/floors.py",
            (("    s_1k = P_REF**2 * 10.0 ** (rc / 10.0) / _OCTAVE_WIDTH_1K",
              "    s_1k = P_REF**2 * 10.0 ** (35.0 / 10.0) / _OCTAVE_WIDTH_1K"),),
            ("tests/test_realism.py::test_room_tone_level_and_spectrum_follow_the_rc_curve",)),

@@ -1,5 +1,8 @@
 """Exact scattering series for one rigid sphere and one infinite rigid cylinder (plain NumPy/SciPy oracle).
 
+Over 350 lines because it is one self-contained oracle: the sphere and cylinder series share the conventions and
+the truncation rule documented here, and stay in one file apart from the simulator they check.
+
 Written for clarity and independence from the JAX simulator, never for speed: no JAX, explicit series.
 
 Conventions

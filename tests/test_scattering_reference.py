@@ -1,5 +1,8 @@
 """The rigid sphere / cylinder scattering oracle against identities, limits and physics it must obey.
 
+Over 350 lines because it checks one module, `tests/scattering_reference.py`, identity by identity with the
+sphere's and the cylinder's checks side by side; splitting by shape would part each pair.
+
 Every check is computed independently of the series code where it can be: closed-form free fields, the
 Wronskian surface formulas, potential flow and Rayleigh scattering at low ka, the static Neumann Green's
 function of a sphere, finite differences for the boundary condition, far-field quadrature for the optical

@@ -1,5 +1,9 @@
 """Sound propagation in a shoebox: acoustic transfer functions, room impulse responses, late tail.
 
+Over 350 lines because the transfer function and the impulse response are one model in two domains, built from
+the same image paths, bands, high-pass and scattering correction so that one is the DFT of the other; splitting
+would part the two halves of that identity.
+
 Every image source i reaches mic c after ``τ = r / c_sound`` with amplitude
 ``g_b(c, i) / r``: the product of wall reflection amplitudes, the source's and the mic's
 directivity gains, per octave band b (one band when nothing depends on frequency). With
