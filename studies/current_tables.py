@@ -2,6 +2,9 @@
 
     python -m studies.current_tables            # rewrites the <!-- current:STUDY --> blocks of the READMEs
 
+It also writes each study's ``<!-- methods:STUDY -->`` block: the other algorithms of a registry beside the
+paper's on the quick grid (`studies.methods_tables`).
+
 For each study the folder in `CURRENT` is summarised again (`summarise`), and the block says the folder, the
 commit and masker that made it, and whether it is stale (`studies.provenance`). A README without the markers
 gets the block right under its title. Everything below a block was measured before it and says so.
@@ -73,14 +76,31 @@ def write_readmes() -> list[Path]:
         else:
             title, _, body = text.partition("\n")
             text = (f"{title}\n\n## Current results (test speakers, test noise realisations, `lab`)\n\n{start}\n"
-                    f"{text_block}\n{end}\n\nThe sections below were measured before the splits of issue 23 (their "
+                    f"{text_block}\n{end}\n\nThe sections below were measured before the speaker and noise splits (their "
                     f"speech and noise overlapped the masker's training data) and are kept as history.\n{body}")
+        text = _with_methods(study, text, end)
         if text != original:
             tmp = readme.with_suffix(".tmp")
             tmp.write_text(text)
             tmp.replace(readme)
             changed.append(readme)
     return changed
+
+
+def _with_methods(study: str, text: str, after: str) -> str:
+    """`text` with its ``<!-- methods:STUDY -->`` block (`studies.methods_tables`) rewritten, or added under
+    the `after` marker's line; unchanged for a study without other methods' results."""
+    from studies import methods_tables
+
+    if study not in methods_tables.METHODS or (body := methods_tables.block(study)) is None:
+        return text
+    start, end = f"<!-- methods:{study} -->", f"<!-- /methods:{study} -->"
+    if start in text and end in text:
+        head, rest = text.split(start, 1)
+        return head + start + "\n" + body + "\n" + end + rest.split(end, 1)[1]
+    head, marker, rest = text.partition(after)
+    return (f"{head}{marker}\n\n### Other algorithms on the quick grid\n\n{start}\n{body}\n{end}{rest}"
+            if marker else text)
 
 
 def main(argv=None) -> int:
