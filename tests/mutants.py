@@ -111,7 +111,7 @@ MUTANTS = (
            "armear_jax/room/realism/floors.py",
            (("    s_1k = P_REF**2 * 10.0 ** (rc / 10.0) / _OCTAVE_WIDTH_1K",
              "    s_1k = P_REF**2 * 10.0 ** (35.0 / 10.0) / _OCTAVE_WIDTH_1K"),),
-           ("tests/test_realism.py::test_room_tone_level_and_spectrum_follow_the_rc_curve",)),
+           ("tests/test_realism_floors.py::test_room_tone_level_and_spectrum_follow_the_rc_curve",)),
 )
 
 
