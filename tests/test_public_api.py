@@ -23,7 +23,7 @@ def test_vision_public_names_are_exported_and_documented():
 def test_room_public_names_are_exported_and_documented():
     from armear_jax import room
 
-    for name in ["shoebox", "propagation", "directivity", "fields", "industrial", "scenes"]:
+    for name in ["shoebox", "propagation", "directivity", "fields", "industrial", "scenes", "experiments"]:
         module = importlib.import_module(f"armear_jax.room.{name}")
         assert module.__doc__, name
         for public in module.__all__:

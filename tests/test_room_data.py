@@ -216,7 +216,7 @@ def test_paper_grids():
     assert sum(1 for _ in R.enhancement_grid(snrs=(0.0,))) == 1728
     overall = list(R.overall_grid())
     assert len(overall) == 6 * 4 * 6 * 4 and {(c.speech_doa, c.noise_doa) for c in overall} == set(
-        map(lambda p: (float(p[0]), float(p[1])), R.scenes.OVERALL_DOA_PAIRS))
+        map(lambda p: (float(p[0]), float(p[1])), R.experiments.OVERALL_DOA_PAIRS))
     scene = R.case_scene(R.TestCase(90.0, 270.0, "engine", -5.0, 2))
     np.testing.assert_allclose(scene.talker.position, (0.0, 1.5, 0.85), atol=1e-12)
     assert scene.noises[0].kind == "engine" and scene.snr_db == -5.0

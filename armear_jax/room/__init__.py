@@ -1,4 +1,4 @@
-"""The room: shoebox image-source acoustics in JAX, noise fields, industrial noises and scenes.
+"""The room: shoebox image-source acoustics in JAX, noise fields, industrial noises, scenes and the paper's grids.
 
 Positions are metres in the robot base frame; transfer functions ``[F, C]``, impulse
 responses ``[C, L]``, rendered signals ``[C, N]``.
@@ -48,8 +48,6 @@ from armear_jax.room.scenes import Rendered as Rendered
 from armear_jax.room.scenes import Scene as Scene
 from armear_jax.room.scenes import ShotgunMic as ShotgunMic
 from armear_jax.room.scenes import Talker as Talker
-from armear_jax.room.scenes import TestCase as TestCase
-from armear_jax.room.scenes import case_scene as case_scene
 from armear_jax.room.scenes import arm_scatterers as arm_scatterers
 from armear_jax.room.scenes import device_geometry as device_geometry
 from armear_jax.room.scenes import device_unit as device_unit
@@ -57,13 +55,15 @@ from armear_jax.room.scenes import dry_noise as dry_noise
 from armear_jax.room.scenes import dry_speech as dry_speech
 from armear_jax.room.scenes import record as record
 from armear_jax.room.scenes import ego_noise_image as ego_noise_image
-from armear_jax.room.scenes import enhancement_grid as enhancement_grid
 from armear_jax.room.scenes import noise_gain as noise_gain
-from armear_jax.room.scenes import overall_grid as overall_grid
 from armear_jax.room.scenes import render as render
 from armear_jax.room.scenes import render_images as render_images
 from armear_jax.room.scenes import square_array as square_array
-from armear_jax.room.scenes import ssl_grid as ssl_grid
+from armear_jax.room.experiments import TestCase as TestCase
+from armear_jax.room.experiments import case_scene as case_scene
+from armear_jax.room.experiments import enhancement_grid as enhancement_grid
+from armear_jax.room.experiments import overall_grid as overall_grid
+from armear_jax.room.experiments import ssl_grid as ssl_grid
 from armear_jax.room.realism import IDEAL as IDEAL
 from armear_jax.room.realism import LAB as LAB
 from armear_jax.room.realism import Realism as Realism
