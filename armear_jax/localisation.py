@@ -1,5 +1,8 @@
 """Localisers: noise-whitened SRP-PHAT (the paper's SSL), plain SRP-PHAT and GEVD-MUSIC.
 
+Over 350 lines because about 200 of them are the docstring examples (`tests/test_doctests.py` runs
+them); the code is about 230 lines.
+
 One interface: a localiser maps an STFT ``[C, F, T]``, the pooled speech mask ``[F, T]``, the steering
 (`SrpWeights`) and the oSCM rate α to a map ``[T, G]`` whose per-frame peak is the direction (`LOCALISERS`,
 by name; `localisation_map`). Plain SRP-PHAT ignores the mask; the other two use the online SCMs.

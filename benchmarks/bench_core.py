@@ -1,5 +1,8 @@
 """Benchmark the core array processing against its peers in one run.
 
+Over 350 lines because each row runs ours and its peer in the same command (the rule for every
+benchmark), and each peer needs its own set-up.
+
     python -m benchmarks.bench_core            # CPU table: SRP-PHAT vs pyroomacoustics, MVDR vs NumPy, GEV, MWF
                                                # and GEVD-MUSIC vs their SciPy loops
     python -m benchmarks.bench_core --batch 256  # adds mixtures/s for a vmapped batch (run on the GPU machine)

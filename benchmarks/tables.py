@@ -1,5 +1,8 @@
 """Write the benchmark tables of the READMEs from the JSON results kept in `benchmarks/results/`.
 
+Over 350 lines because it holds one small renderer per benchmark table (seven), each beside its
+columns; the shared parts (markers, provenance line, ratio) come first.
+
     python -m benchmarks.tables            # rewrites the <!-- bench:NAME --> blocks of both READMEs
     python -m benchmarks.tables --check    # rewrites nothing; exits 1 and names the blocks that differ
 

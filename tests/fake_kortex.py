@@ -1,5 +1,8 @@
 """An in-process fake of the `kortex_api` surface that `hardware/` uses, as strict as the real API.
 
+Over 350 lines because it mirrors, message by message, the part of kortex_api that `hardware/` uses; a
+smaller fake would be laxer than the real API.
+
 What it takes from Kinova's sources (hardware/README.md, "The fake and its sources", says which file):
 the enum values (ActionEvent, ActionType, DeviceTypes, ServoingMode, JointTrajectoryConstraintType,
 ErrorCodes, SubErrorCodes, TrajectoryErrorType), the message fields, the exception types with their

@@ -1,5 +1,8 @@
 """The real arm safe on every path, against the strict fake of kortex_api (tests/fake_kortex.py).
 
+Over 350 lines because it walks every motion path of the real arm against the one strict fake with
+shared fixtures; split by path, each file would rebuild them.
+
 Continuous joints across 0/360 deg, our own action's END only, the same checks as the planner (and the
 arm's ValidateWaypointList), Stop on every signal and exception (one subprocess for the signals), device
 errors a user can act on, no public low-level client, and the fake's own strictness.
