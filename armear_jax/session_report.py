@@ -15,6 +15,7 @@ import typing
 
 import numpy as np
 
+from armear_jax import __version__
 from armear_jax.grids import azimuth_error_deg
 
 __all__ = ["SCHEMA", "Methods", "Scene", "Doa", "SkippedLook", "Face", "Poses", "Listening", "SiSdr", "Transcript",
@@ -206,11 +207,21 @@ class Files:
 
 
 @dataclasses.dataclass(frozen=True)
+class Source:
+    """The code that made the summary: the package version and the git commit of its checkout ("+dirty" when
+    tracked files differ from it; "unknown" outside a git checkout)."""
+
+    version: str
+    commit: str
+
+
+@dataclasses.dataclass(frozen=True)
 class SessionSummary:
     """What one run did. `command`: "demo" or "run"; `backend`: "sim" or "real"; `status`: a `PipelineStatus` or
     "dry_run"; `reference_mic` is 1-based; `enhanced_at` names the pose the output was made at."""
 
     schema: str
+    source: Source
     command: str
     backend: str
     status: str
@@ -266,7 +277,7 @@ def summarise(result, config, *, command: str, backend: str, masks: str, scene: 
         text = result.transcript
         asr = Asr(None, None, None, None if text is None else Transcript(text, None))
     return SessionSummary(
-        schema=SCHEMA, command=command, backend=backend, status=str(result.status), message=result.message,
+        schema=SCHEMA, source=Source(__version__, "unknown"), command=command, backend=backend, status=str(result.status), message=result.message,
         methods=Methods(masks, config.localiser, config.beamformer, reference), scene=scene,
         doa=Doa(estimate, len(result.ssl.frame_azimuths_deg), truth_doa_deg, error),
         face=Face(None if face is None else _floats(face), None if truth_face_m is None else _floats(truth_face_m),

@@ -71,3 +71,28 @@ def test_the_report_and_console_read_a_summary_without_a_scene(tmp_path):
     assert "| MVDR at the listening pose (output) | — | — | hello |" in report
     console = format_console(summary, tmp_path)
     assert "status: ok" in console and "transcript: hello" in console
+
+
+def test_a_summary_records_the_code_that_made_it(tmp_path, monkeypatch):
+    """Kills: no commit in summary.json or report.md, "+dirty" dropped, a failure of git raised instead of
+    recorded as unknown."""
+    import subprocess
+
+    import armear_jax
+    from armear_jax.cli import session_output
+
+    summary = summary_from_dict(_summary())
+    assert summary.source.version == armear_jax.__version__
+    monkeypatch.setattr(session_output, "source_commit", lambda: "abc1234+dirty")
+    monkeypatch.setattr(session_output, "write_audio", lambda out, result: [])
+    session_output.finish(tmp_path, summary, _Result(), 0.0)
+    written = json.loads((tmp_path / "summary.json").read_text())
+    assert written["source"] == {"version": armear_jax.__version__, "commit": "abc1234+dirty"}
+    assert "at commit abc1234+dirty" in (tmp_path / "report.md").read_text()
+    monkeypatch.undo()
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError("git")
+
+    monkeypatch.setattr(subprocess, "run", no_git)
+    assert session_output.source_commit() == "unknown"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
 import time
 from pathlib import Path
 
@@ -52,11 +53,28 @@ def finish(out: Path, summary: SessionSummary, result, t0: float, draw=None) -> 
     audio = write_audio(out, result)
     figures = [] if draw is None else list(draw(out))
     summary = dataclasses.replace(summary, files=dataclasses.replace(summary.files, audio=audio, figures=figures),
+                                  source=dataclasses.replace(summary.source, commit=source_commit()),
                                   stage_seconds=summary.stage_seconds | {"total": time.perf_counter() - t0})
     (out / "summary.json").write_text(json.dumps(dataclasses.asdict(summary), indent=2) + "\n")
     (out / "report.md").write_text(format_report(summary))
     print(format_console(summary, out))
     return 0 if summary.status in ("ok", "dry_run") else 1
+
+
+def source_commit() -> str:
+    """The git commit of the checkout this package runs from, "+dirty" when tracked files differ from it;
+    "unknown" when it is not a git checkout (an installed wheel) or git is missing."""
+    here = str(Path(__file__).resolve().parent)
+    try:
+        head = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              timeout=10)
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty else "")
 
 
 def _fmt(value, unit: str = "", digits: int = 1, scale: float = 1.0) -> str:
@@ -123,6 +141,7 @@ def format_report(s: SessionSummary) -> str:
 
 {_where(s)}
 Status: {status}.
+Made by armear_jax {s.source.version} at commit {s.source.commit}.
 
 | stage | result |
 |---|---|
