@@ -20,6 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from armear_jax import _files
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RESULTS = HERE / "results"
@@ -342,10 +344,10 @@ def render(name: str, results_dir: Path = RESULTS) -> str:
 def replace_block(text: str, name: str, body: str) -> str:
     """`text` with block `name`'s contents replaced by `body`; ValueError when its markers are missing."""
     start, end = markers(name)
-    if text.count(start) != 1 or text.count(end) != 1 or text.index(start) > text.index(end):
+    replaced = _files.replace_block(text, start, end, body)
+    if replaced is None:
         raise ValueError(f"block {name}: expected one {start} before one {end}")
-    head, rest = text.split(start, 1)
-    return head + start + "\n" + body + "\n" + end + rest.split(end, 1)[1]
+    return replaced
 
 
 def current(text: str, name: str) -> str | None:
@@ -374,10 +376,7 @@ def write_readmes(results_dir: Path = RESULTS) -> list[Path]:
         for name, spec in BLOCKS.items():
             if spec.readme == readme:
                 text = replace_block(text, name, render(name, results_dir))
-        if text != original:
-            tmp = readme.with_suffix(".tmp")
-            tmp.write_text(text)
-            tmp.replace(readme)
+        if text != original and _files.write_atomic(readme, text):
             changed.append(readme)
     return changed
 

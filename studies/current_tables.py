@@ -16,6 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
+from armear_jax._files import replace_block, write_atomic
+
 HERE = Path(__file__).resolve().parent
 
 CURRENT = {  # study -> its results folder (relative to studies/<study>/)
@@ -70,19 +72,16 @@ def write_readmes() -> list[Path]:
         readme = HERE / study / "README.md"
         text = original = readme.read_text()
         start, end = f"<!-- current:{study} -->", f"<!-- /current:{study} -->"
-        if start in text and end in text:
-            head, rest = text.split(start, 1)
-            text = head + start + "\n" + text_block + "\n" + end + rest.split(end, 1)[1]
+        replaced = replace_block(text, start, end, text_block)
+        if replaced is not None:
+            text = replaced
         else:
             title, _, body = text.partition("\n")
             text = (f"{title}\n\n## Current results (test speakers, test noise realisations, `lab`)\n\n{start}\n"
                     f"{text_block}\n{end}\n\nThe sections below were measured before the speaker and noise splits (their "
                     f"speech and noise overlapped the masker's training data) and are kept as history.\n{body}")
         text = _with_methods(study, text, end)
-        if text != original:
-            tmp = readme.with_suffix(".tmp")
-            tmp.write_text(text)
-            tmp.replace(readme)
+        if text != original and write_atomic(readme, text):
             changed.append(readme)
     return changed
 
@@ -95,9 +94,8 @@ def _with_methods(study: str, text: str, after: str) -> str:
     if study not in methods_tables.METHODS or (body := methods_tables.block(study)) is None:
         return text
     start, end = f"<!-- methods:{study} -->", f"<!-- /methods:{study} -->"
-    if start in text and end in text:
-        head, rest = text.split(start, 1)
-        return head + start + "\n" + body + "\n" + end + rest.split(end, 1)[1]
+    if (replaced := replace_block(text, start, end, body)) is not None:
+        return replaced
     head, marker, rest = text.partition(after)
     return (f"{head}{marker}\n\n### Other algorithms on the quick grid\n\n{start}\n{body}\n{end}{rest}"
             if marker else text)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax._files import replace_block, write_atomic
 from armear_jax.room.realism import EFFECTS
 from studies._realism import results_dir
 from studies.enhancement import summary as E
@@ -191,13 +192,8 @@ def update_readmes() -> list[Path]:
         text = original = readme.read_text()
         for name, table in tables.items():
             start, end = f"<!-- realism:{name} -->", f"<!-- /realism:{name} -->"
-            if start in text and end in text:
-                head, rest = text.split(start, 1)
-                text = head + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
-        if text != original:
-            tmp = readme.with_suffix(".tmp")
-            tmp.write_text(text)
-            tmp.replace(readme)
+            text = replace_block(text, start, end, table) or text
+        if text != original and write_atomic(readme, text):
             changed.append(readme)
     return changed
 
@@ -208,9 +204,7 @@ def main(argv=None) -> int:
     parser.add_argument("--readmes", action="store_true", help="also rewrite the tables in the study READMEs")
     args = parser.parse_args(argv)
     text = summarise()
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(text)
-    tmp.replace(args.out)
+    write_atomic(args.out, text)
     print(text)
     if args.readmes:
         print("updated " + ", ".join(str(p) for p in update_readmes()))
