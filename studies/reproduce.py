@@ -119,7 +119,7 @@ def main(argv=None) -> int:
     except ValueError as error:
         print(f"studies.reproduce: {error}")
         return 2
-    code = [*provenance.PACKAGES, ":(exclude)studies/*/results"]  # the re-run imports from the working tree
+    code = [*provenance.PACKAGES, ":(exclude,glob)studies/*/results/**"]  # the re-run imports from the working tree
     dirty = provenance._git(provenance.ROOT, "status", "--porcelain", "--", *code).stdout
     if dirty.strip():
         print(f"studies.reproduce: the {study} study's code has uncommitted changes; commit them first:\n{dirty}")
