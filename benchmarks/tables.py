@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armear_jax import _files
+from armear_jax import _blocks
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -344,7 +344,7 @@ def render(name: str, results_dir: Path = RESULTS) -> str:
 def replace_block(text: str, name: str, body: str) -> str:
     """`text` with block `name`'s contents replaced by `body`; ValueError when its markers are missing."""
     start, end = markers(name)
-    replaced = _files.replace_block(text, start, end, body)
+    replaced = _blocks.replace_block(text, start, end, body)
     if replaced is None:
         raise ValueError(f"block {name}: expected one {start} before one {end}")
     return replaced
@@ -376,7 +376,7 @@ def write_readmes(results_dir: Path = RESULTS) -> list[Path]:
         for name, spec in BLOCKS.items():
             if spec.readme == readme:
                 text = replace_block(text, name, render(name, results_dir))
-        if text != original and _files.write_atomic(readme, text):
+        if text != original and _blocks.write_atomic(readme, text):
             changed.append(readme)
     return changed
 

@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from armear_jax._files import replace_block, write_atomic
+from armear_jax._blocks import replace_block, write_atomic
 
 HERE = Path(__file__).resolve().parent
 

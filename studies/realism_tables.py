@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax._files import replace_block, write_atomic
+from armear_jax._blocks import replace_block, write_atomic
 from armear_jax.room.realism import EFFECTS
 from studies._realism import results_dir
 from studies.enhancement import summary as E

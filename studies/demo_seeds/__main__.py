@@ -46,7 +46,7 @@ def _row(seed: int, masks: str, summary: dict) -> dict:
 
 
 def run(seeds, masks, realism: str, out: Path) -> Path:
-    from armear_jax._files import write_atomic
+    from armear_jax._blocks import write_atomic
     from armear_jax.cli import main
 
     out.mkdir(parents=True, exist_ok=True)

@@ -1,8 +1,8 @@
-"""The edges' file helpers (`armear_jax._files`)."""
+"""The edges' file helpers (`armear_jax._blocks`)."""
 
 import pytest
 
-from armear_jax._files import replace_block, write_atomic
+from armear_jax._blocks import replace_block, write_atomic
 
 
 def test_replace_block_keeps_everything_outside_the_markers_and_refuses_ambiguity():
