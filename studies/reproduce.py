@@ -69,6 +69,7 @@ def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
     if study == "ssl":
         from studies.ssl.run import run
 
+        limit = whole_batches(limit, batch)
         localiser = methods_of(folder, {"localiser": "whitened-srp-phat"})["localiser"]
         return run(grid, scratch, batch=batch, realism=realism, localiser=localiser, limit=limit)
     if study == "min_wer":
@@ -78,6 +79,14 @@ def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
     from studies.overall.run import run
 
     return run(grid, scratch, limit=limit, realism=realism)
+
+
+def whole_batches(mixtures: int, batch: int, kinds: int = 2) -> int:
+    """The SSL study runs (mixture, mask kind) items `batch` at a time through one jitted call, and XLA's float32
+    rounding follows the call's shapes: the first `mixtures` are rounded up so the re-run's batches are the
+    original's (``kinds`` mask kinds per mixture)."""
+    per_batch = max(1, batch // kinds)
+    return -(-mixtures // per_batch) * per_batch
 
 
 def _rows(path: Path, key_size: int) -> dict[tuple, dict]:

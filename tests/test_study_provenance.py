@@ -217,3 +217,11 @@ def test_a_current_summary_checks_its_claims_and_a_stale_one_does_not(tmp_path):
     stale = summarise(folder / "results.csv", tmp_path / "out")
     assert stale.startswith("**Stale:** commit unknown") and "Optim. best" not in stale
     assert "- not checked: results are stale (commit unknown" in stale
+
+
+def test_an_ssl_reproduction_re_runs_whole_batches():
+    """Kills: a partial first batch (its float32 rounding differs from the original's), more than needed."""
+    from studies.reproduce import whole_batches
+
+    assert whole_batches(1, 16) == 8 and whole_batches(8, 16) == 8 and whole_batches(9, 16) == 16
+    assert whole_batches(3, 1) == 3
