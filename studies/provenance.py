@@ -1,7 +1,7 @@
 """Which commit made a results folder, and whether the code a study depends on changed since (stale numbers).
 
 A results folder records the commit that started it: ``provenance.json`` (a ``"commit"`` key; preferred) or
-the ``realism.json`` marker `studies._realism` writes. `staleness` asks git whether any commit after that one
+the ``realism.json`` marker `studies.folders` writes. `staleness` asks git whether any commit after that one
 changed the code the study runs (`study_files`: its entry module and what it imports, followed through the
 repository, plus the package data); the summaries print the reason at the top and leave the claim checks
 unchecked while it holds. A folder whose first rows `studies.reproduce` re-ran exactly at a later commit

@@ -3,7 +3,7 @@
     python -m studies.realism_tables [--out studies/realism_summary.md] [--readmes]
 
 Reads ``studies/ssl/results/quick*/results.csv`` and ``studies/enhancement/results/quick*/results.csv`` (the folders
-`studies._realism.results_dir` names: ``quick`` = ideal, ``quick-lab``, ``quick-ideal-plus-EFFECT``) and writes
+`studies.folders.results_dir` names: ``quick`` = ideal, ``quick-lab``, ``quick-ideal-plus-EFFECT``) and writes
 the ideal / lab / paper tables, the sensitivity tables (each effect alone on top of ideal) and the claim checks.
 A folder that does not exist yet shows as "not run".
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from armear_jax._blocks import replace_block, write_atomic
 from armear_jax.room.realism import EFFECTS
-from studies._realism import results_dir
+from studies.folders import results_dir
 from studies.enhancement import summary as E
 from studies.ssl import summary as S
 

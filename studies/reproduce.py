@@ -56,7 +56,7 @@ def _grid(folder: Path) -> str:
 
 
 def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
-    from studies._realism import methods_of
+    from studies.folders import methods_of
 
     realism = json.loads((folder / "realism.json").read_text())["preset"]
     grid = _grid(folder)

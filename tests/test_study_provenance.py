@@ -45,7 +45,7 @@ def test_staleness_follows_the_study_code_in_a_git_repo(repo):
     """Kills: no dependency filter (any later commit makes it stale), imports not followed (through a package
     ``__init__``, a relative import, an import inside a function, another study's run), "+dirty" not stripped,
     the commit range reversed (HEAD..commit), provenance.json not preferred."""
-    _commit_file(repo, "studies/enhancement/run.py", "def run():\n    from .. import _store\n")
+    _commit_file(repo, "studies/enhancement/run.py", "def run():\n    from .. import store\n")
     _commit_file(repo, "studies/min_wer/run.py", "from studies.enhancement import run as E\n")
     _commit_file(repo, "armear_jax/b.py", "y = 1\n")  # imported by nothing
     made = _commit_file(repo, "studies/ssl/run.py", "import armear_jax.a\n")
@@ -58,11 +58,11 @@ def test_staleness_follows_the_study_code_in_a_git_repo(repo):
     assert provenance.staleness(folder, "ssl", root=repo) is None  # "+dirty" is that commit
     _commit_file(repo, "README.md", "docs\n")  # unrelated to any study
     _commit_file(repo, "armear_jax/b.py", "y = 2\n")  # library code no study imports
-    _commit_file(repo, "studies/_store.py", "store = 1\n")  # imported by the enhancement run only
+    _commit_file(repo, "studies/store.py", "store = 1\n")  # imported by the enhancement run only
     assert provenance.staleness(folder, "ssl", root=repo) is None
     stale = provenance.staleness(folder, "min_wer", root=repo)  # min_wer runs the enhancement run's code
     later = _git(repo, "rev-parse", "--short", "HEAD")
-    assert stale is not None and later in stale and stale.endswith("changed studies/_store.py")
+    assert stale is not None and later in stale and stale.endswith("changed studies/store.py")
     _commit_file(repo, "armear_jax/__init__.py", "from . import b\n")  # every armear_jax import runs this
     changed = _commit_file(repo, "armear_jax/b.py", "y = 3\n")
     reason = provenance.staleness(folder, "ssl", root=repo)

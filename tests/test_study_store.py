@@ -1,11 +1,11 @@
-"""Study plumbing: the resumable results table (`studies._store`) and the claims that keep a results folder to one
-realism preset and one set of methods (`studies._realism`)."""
+"""Study plumbing: the resumable results table (`studies.store`) and the claims that keep a results folder to one
+realism preset and one set of methods (`studies.folders`)."""
 
 import csv
 
 import pytest
 
-from studies._store import ResultStore
+from studies.store import ResultStore
 
 FIELDS = ["case", "snr", "value"]
 
@@ -31,19 +31,19 @@ def test_store_resumes_without_losing_or_double_counting(tmp_path):
 def test_realism_claim_refuses_a_folder_of_the_other_preset(tmp_path):
     import json
 
-    from studies import _realism
+    from studies import folders
     from studies.min_wer import run as min_wer
     from studies.overall import run as overall
     from studies.reference_selection import run as ref_study
 
-    assert _realism.results_dir(tmp_path, "quick", "ideal") == tmp_path / "results" / "quick"
-    assert _realism.results_dir(tmp_path, "quick", "lab") == tmp_path / "results" / "quick-lab"
+    assert folders.results_dir(tmp_path, "quick", "ideal") == tmp_path / "results" / "quick"
+    assert folders.results_dir(tmp_path, "quick", "lab") == tmp_path / "results" / "quick-lab"
     assert ref_study.results_dir("ideal").name == "results" and ref_study.results_dir("lab").name == "results-lab"
-    lab = _realism.claim(tmp_path, "lab")
-    assert not lab.ideal and json.loads((tmp_path / _realism.MARKER).read_text())["preset"] == "lab"
-    assert _realism.claim(tmp_path, "lab") == lab  # the same preset resumes
+    lab = folders.claim(tmp_path, "lab")
+    assert not lab.ideal and json.loads((tmp_path / folders.MARKER).read_text())["preset"] == "lab"
+    assert folders.claim(tmp_path, "lab") == lab  # the same preset resumes
     with pytest.raises(ValueError, match="realism 'lab'"):
-        _realism.claim(tmp_path, "ideal")
+        folders.claim(tmp_path, "ideal")
     # each study claims its folder before any work: a lab folder is refused under ideal (and vice versa)
     for start in (lambda: min_wer.run("quick", tmp_path, realism="ideal"),
                   lambda: overall.run("quick", tmp_path, realism="ideal"),
@@ -54,23 +54,23 @@ def test_realism_claim_refuses_a_folder_of_the_other_preset(tmp_path):
 
 
 def test_methods_claim_keeps_each_beamformer_and_localiser_in_its_own_folder(tmp_path):
-    from studies import _realism
+    from studies import folders
     from studies.enhancement import run as enhancement
     from studies.ssl import run as ssl
 
-    assert _realism.method_suffix("mvdr", "mvdr") == "" and _realism.method_suffix("gev", "mvdr") == "-gev"
+    assert folders.method_suffix("mvdr", "mvdr") == "" and folders.method_suffix("gev", "mvdr") == "-gev"
     fresh = tmp_path / "gev"
-    _realism.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})
+    folders.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})
     (fresh / "results.csv").write_text("x\n")
-    _realism.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})  # the same methods resume
+    folders.claim_methods(fresh, {"beamformer": "gev"}, {"beamformer": "mvdr"})  # the same methods resume
     with pytest.raises(ValueError, match=r"made with \{'beamformer': 'gev'\}; asked for \{'beamformer': 'mwf'\}"):
-        _realism.claim_methods(fresh, {"beamformer": "mwf"}, {"beamformer": "mvdr"})
+        folders.claim_methods(fresh, {"beamformer": "mwf"}, {"beamformer": "mvdr"})
     old = tmp_path / "paper_methods"  # results from before the marker existed are the paper's
-    _realism.claim(old, "lab")
+    folders.claim(old, "lab")
     (old / "results.csv").write_text("x\n")
     with pytest.raises(ValueError, match="made with {'localiser': 'whitened-srp-phat'}"):
-        _realism.claim_methods(old, {"localiser": "gevd-music"}, {"localiser": "whitened-srp-phat"})
-    assert _realism.methods_of(old, {"localiser": "whitened-srp-phat"}) == {"localiser": "whitened-srp-phat"}
+        folders.claim_methods(old, {"localiser": "gevd-music"}, {"localiser": "whitened-srp-phat"})
+    assert folders.methods_of(old, {"localiser": "whitened-srp-phat"}) == {"localiser": "whitened-srp-phat"}
     # both studies claim before any work
     with pytest.raises(ValueError, match="asked for {'beamformer': 'gev'}"):
         enhancement.run("quick", old, realism="lab", beamformer="gev")

@@ -41,7 +41,7 @@ def run(out: Path) -> Path:
     from armear_jax import splits
     from armear_jax.asr import Transcriber
     from armear_jax.metrics import word_error_rate
-    from studies._realism import _commit
+    from studies.folders import _commit
 
     transcriber = Transcriber()
     rows = []

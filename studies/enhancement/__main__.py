@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from armear_jax.beamforming import BEAMFORMERS
-from studies import _realism
+from studies import folders
 from studies.enhancement.run import GRIDS, run
 from studies.enhancement.summary import summarise
 
@@ -17,7 +17,7 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.enhancement", description=__doc__)
     parser.add_argument("--grid", choices=GRIDS, default="quick")
-    _realism.add_argument(parser)
+    folders.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/enhancement/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--no-asr", action="store_true", help="skip Whisper (no WER)")
@@ -29,8 +29,8 @@ def main() -> None:
     parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
                         help="the filter (default: the paper's MVDR); others get their own folder, GRID-lab-NAME")
     args = parser.parse_args()
-    out = args.out or Path(str(_realism.results_dir(Path(__file__).parent, args.grid, args.realism))
-                           + _realism.method_suffix(args.beamformer, "mvdr"))
+    out = args.out or Path(str(folders.results_dir(Path(__file__).parent, args.grid, args.realism))
+                           + folders.method_suffix(args.beamformer, "mvdr"))
     path = run(args.grid, out, asr=not args.no_asr, batch=args.batch, limit=args.limit, realism=args.realism,
                snrs=args.snrs, beamformer=args.beamformer)
     print(summarise(path, out))

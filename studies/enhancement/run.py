@@ -93,10 +93,10 @@ def run_group(study: Study, group: Group, store, snrs) -> int:
             rows.append(dict(base, masks=masks, reference=ref + 1, si_sdr_db=float(si[0]),
                              si_sdr_filtered_db=float(filtered[0]), input_si_sdr_db=unprocessed))
             clips.append((signals[0, :n], m.text))
-    return _finish(study, store, rows, clips)
+    return transcribe_and_store(study, store, rows, clips)
 
 
-def _finish(study: Study, store, rows: list[dict], clips: list[tuple[np.ndarray, str]]) -> int:
+def transcribe_and_store(study: Study, store, rows: list[dict], clips: list[tuple[np.ndarray, str]]) -> int:
     """Transcribe each row's clip (row i owns clip i), score the WER against its text and store the rows."""
     texts = study.transcribe([clip for clip, _ in clips])
     for row, said, (_, text) in zip(rows, texts, clips, strict=True):
@@ -106,7 +106,8 @@ def _finish(study: Study, store, rows: list[dict], clips: list[tuple[np.ndarray,
     return len(rows)
 
 
-def _asr_available(asr: bool) -> bool:
+def asr_available(asr: bool) -> bool:
+    """Whether to transcribe: `asr` asked for and faster-whisper installed (else a note, and SI-SDR only)."""
     if not asr:
         return False
     try:
@@ -150,8 +151,8 @@ def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | No
     """Run (or resume) `grid` under the `realism` preset (only its `snrs`, if given) with the named
     `beamformer` (`armear_jax.BEAMFORMERS`; the paper's MVDR by default), writing ``out/results.csv``; returns
     its path."""
-    from studies._realism import claim, claim_methods
-    from studies._store import ResultStore
+    from studies.folders import claim, claim_methods
+    from studies.store import ResultStore
 
     preset = claim(out, realism)
     claim_methods(out, {"beamformer": beamformer}, {"beamformer": "mvdr"})
@@ -162,7 +163,7 @@ def run(grid: str, out: Path, asr: bool = True, batch: int = 20, limit: int | No
         todo = [dataclasses.replace(g, snrs=tuple(s for s in g.snrs if s in snrs)) for g in todo]
     # the renders are padded to the grid's longest segment and the noise is drawn at that length, so the renderer
     # takes the whole grid's segments: a row is the same whatever --limit a run (or a resumed run) had
-    study = Study(_asr_available(asr), segments=sorted({s for g in every for s in g.segments}), batch=batch,
+    study = Study(asr_available(asr), segments=sorted({s for g in every for s in g.segments}), batch=batch,
                   realism=preset, beamformer=beamformer)
     run_groups(todo, lambda g: group_done(store, g, g.snrs), lambda g: run_group(study, g, store, g.snrs))
     return store.path

@@ -250,7 +250,7 @@ def save_figure(fig, path: Path) -> Path:
 
 
 def _beamformer(path) -> str:
-    from studies._realism import methods_of
+    from studies.folders import methods_of
 
     name = methods_of(Path(path).parent, {"beamformer": "mvdr"})["beamformer"]
     return name.upper() + (" (the paper's)" if name == "mvdr" else "")

@@ -39,20 +39,20 @@ def run_group(study: E.Study, group: E.Group, store, masks) -> int:
                 rows.append(dict(base, masks=kind, reference=r + 1, si_sdr_db=float(si[r]),
                                  si_sdr_filtered_db=float(filtered[r]), estimated_pick=int(r == int(pick))))
                 clips.append((signals[r, : m.length], m.text))
-    return E._finish(study, store, rows, clips)
+    return E.transcribe_and_store(study, store, rows, clips)
 
 
 def run(grid: str, out: Path, batch: int = 10, limit: int | None = None, realism: str = "lab") -> Path:
-    """Run (or resume) `grid` under the `realism` preset (`studies._realism`), writing ``out/results.csv``;
+    """Run (or resume) `grid` under the `realism` preset (`studies.folders`), writing ``out/results.csv``;
     returns its path."""
-    from studies._realism import claim
-    from studies._store import ResultStore
+    from studies.folders import claim
+    from studies.store import ResultStore
 
     preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))
     every, masks = GRIDS[grid]["groups"](), GRIDS[grid]["masks"]
     todo = every[:limit]
-    study = E.Study(E._asr_available(True), segments=sorted({s for g in every for s in g.segments}), batch=batch,
+    study = E.Study(E.asr_available(True), segments=sorted({s for g in every for s in g.segments}), batch=batch,
                     realism=preset)  # the whole grid's segments, as in `studies.enhancement.run.run`
     if study.transcriber is None:
         raise SystemExit("the minimum-WER study needs Whisper: pip install -e '.[asr]' and armear fetch-models")

@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from studies import _realism
+from studies import folders
 from studies.overall.run import GRIDS, run
 from studies.overall.summary import summarise
 
@@ -16,12 +16,12 @@ def main() -> None:
     os.environ.setdefault("GLOG_minloglevel", "2")
     parser = argparse.ArgumentParser(prog="python -m studies.overall", description=__doc__)
     parser.add_argument("--grid", choices=GRIDS, default="quick")
-    _realism.add_argument(parser)
+    folders.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/overall/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--limit", type=int, default=None, help="only the first N runs")
     args = parser.parse_args()
-    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    out = args.out or folders.results_dir(Path(__file__).parent, args.grid, args.realism)
     print(summarise(run(args.grid, out, args.limit, realism=args.realism), out))
 
 

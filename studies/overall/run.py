@@ -7,7 +7,7 @@ loudspeaker 2 m away, 5 x 5 x 2.75 m room, RT60 0.4 s) serves the microphones, t
 finds the face with MediaPipe and depth, plans and executes the listening pose, records again, and enhances
 (DNN-mask MVDR, mic 16). As in the paper, the speech and noise are also recorded separately at the
 listening pose for the evaluation: the input SI-SDR and WER are mic 16's at the same pose (unprocessed), the
-output's are the MVDR's. Whisper base transcribes both. `--realism` (`studies._realism`) sets the simulated
+output's are the MVDR's. Whisper base transcribes both. `--realism` (`studies.folders`) sets the simulated
 hardware the microphones record through (`simulation.simulated_backends`).
 """
 
@@ -109,8 +109,8 @@ class Study:
 
 def run(grid: str, out: Path, limit: int | None = None, realism: str = "lab") -> Path:
     """Run (or resume) `grid` under the `realism` preset, writing ``out/results.csv``; returns its path."""
-    from studies._realism import claim
-    from studies._store import ResultStore
+    from studies.folders import claim
+    from studies.store import ResultStore
 
     preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=len(KEY))

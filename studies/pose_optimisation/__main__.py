@@ -8,7 +8,7 @@ import argparse
 import os
 from pathlib import Path
 
-from studies import _realism
+from studies import folders
 from studies.pose_optimisation.run import GRIDS, run, transcribe
 from studies.pose_optimisation.summary import summarise
 
@@ -17,7 +17,7 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.pose_optimisation", description=__doc__)
     parser.add_argument("--grid", choices=sorted(GRIDS), default="quick")
-    _realism.add_argument(parser)
+    folders.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/pose_optimisation/results/GRID (ideal) or GRID-lab")
     asr = parser.add_mutually_exclusive_group()
@@ -27,7 +27,7 @@ def main() -> None:
     parser.add_argument("--limit", type=int, default=None, help="only the first N geometries")
     parser.add_argument("--start", type=int, default=0, help="skip the first K geometries (another machine's)")
     args = parser.parse_args()
-    out = args.out or _realism.results_dir(Path(__file__).parent, args.grid, args.realism)
+    out = args.out or folders.results_dir(Path(__file__).parent, args.grid, args.realism)
     if args.transcribe:
         transcribe(args.grid, out, limit=args.limit, start=args.start, realism=args.realism)
         path = out / "results.csv"

@@ -15,7 +15,7 @@ For each geometry (talker DoA, distance, face height; noise DoA and type) the st
    best of all 16 by SI-SDR; both proxy scores of every device at that SNR; and, for the 16-mic devices at
    0 dB, the oracle-mask SI-SDR under two more realisations of the late reverberation (`rendered_si_sdr`), which
    shows how much of a device's rank is the luck of one realisation.
-Rows go to a resumable CSV (`studies/_store.py`); `summarise` turns it into tables and plots.
+Rows go to a resumable CSV (`studies/store.py`); `summarise` turns it into tables and plots.
 """
 
 from __future__ import annotations
@@ -300,8 +300,8 @@ def run(grid: str, out: Path, asr: bool = True, limit: int | None = None, start:
     """Run (or resume) geometries ``start .. limit - 1`` of `grid` under the `realism` preset (the simulated
     hardware and what the objectives model), writing ``out/results.csv``; returns its path. Disjoint spans run
     on two machines make CSVs that concatenate."""
-    from studies._realism import claim
-    from studies._store import ResultStore
+    from studies.folders import claim
+    from studies.store import ResultStore
 
     preset = claim(out, realism)
     store = ResultStore(out / "results.csv", FIELDS, key_size=4)
@@ -313,9 +313,9 @@ def transcribe(grid: str, out: Path, limit: int | None = None, start: int = 0, r
     geometry of ``out/results.csv`` is rendered and beamformed again at the poses its rows recorded (nothing is
     re-optimised) and transcribed. Whole rows go to ``out/transcripts.csv`` (resumable); `summary.load` takes
     the WER from there and reports how closely the SI-SDR was reproduced. Returns its path."""
-    from studies._store import ResultStore
+    from studies.store import ResultStore
 
-    from studies._realism import claim
+    from studies.folders import claim
 
     preset = claim(out, realism)
     recorded = ResultStore(out / "results.csv", FIELDS, key_size=4).rows()

@@ -7,7 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
-from studies import _realism
+from studies import folders
 from studies.reference_selection.run import results_dir, run
 from studies.reference_selection.summary import summarise
 
@@ -15,7 +15,7 @@ from studies.reference_selection.summary import summarise
 def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.reference_selection", description=__doc__)
-    _realism.add_argument(parser)
+    folders.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/reference_selection/results (ideal) or results-lab")
     parser.add_argument("--limit", type=int, default=None, help="only the first N geometries")

@@ -4,7 +4,7 @@ For each wide-grid geometry of ``studies/pose_optimisation`` (its recorded SINR-
 re-optimised) and each SNR: the DNN-mask MVDR with every one of the 16 mics as reference, its SI-SDR against that
 mic's speech image, and the picks of `select_reference` by estimated output SNR ("snr", Erdogan et al. 2016) and by
 estimated SDR against each reference's image ("sdr"). One CSV row per (geometry, SNR): resumable, like every study.
-`--realism` (`studies._realism`) sets the simulated hardware of the renders at those poses (the poses themselves
+`--realism` (`studies.folders`) sets the simulated hardware of the renders at those poses (the poses themselves
 are the pose study's, as recorded).
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studies._store import ResultStore
+from studies.store import ResultStore
 from studies.pose_optimisation import run as pose_study
 from studies.pose_optimisation.summary import load
 
@@ -42,7 +42,7 @@ def run(out: Path, poses: Path = POSES, limit: int | None = None, realism: str =
     from armear_jax import pipeline as P
     from armear_jax import room as R
     from armear_jax import simulation as S
-    from studies._realism import claim
+    from studies.folders import claim
 
     preset = claim(out, realism)
     recorded = load(poses)

@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from studies import _realism
+from studies import folders
 from armear_jax.localisation import LOCALISERS
 from studies.ssl.run import GRIDS, run
 from studies.ssl.summary import summarise
@@ -16,7 +16,7 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="python -m studies.ssl", description=__doc__)
     parser.add_argument("--grid", choices=sorted(GRIDS), default="quick")
-    _realism.add_argument(parser)
+    folders.add_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="default studies/ssl/results/GRID (ideal) or GRID-lab")
     parser.add_argument("--batch", type=int, default=16, help="mixtures per jitted call (GPU: 64-256)")
@@ -26,8 +26,8 @@ def main() -> None:
                         help="the masked localiser (default: the paper's whitened SRP-PHAT); others get their own "
                              "folder, GRID-lab-NAME")
     args = parser.parse_args()
-    out = args.out or Path(str(_realism.results_dir(Path(__file__).parent, args.grid, args.realism))
-                           + _realism.method_suffix(args.localiser, "whitened-srp-phat"))
+    out = args.out or Path(str(folders.results_dir(Path(__file__).parent, args.grid, args.realism))
+                           + folders.method_suffix(args.localiser, "whitened-srp-phat"))
     print(summarise(run(args.grid, out, args.batch, realism=args.realism, snrs=args.snrs, localiser=args.localiser),
                     out))
 

@@ -208,8 +208,8 @@ def run(grid: str, out: Path, batch: int = 16, masks=("oracle", "dnn"), realism:
 
     from armear_jax import mask_net
     from armear_jax.room.scenes import noise_gain
-    from studies._realism import claim, claim_methods
-    from studies._store import ResultStore
+    from studies.folders import claim, claim_methods
+    from studies.store import ResultStore
 
     preset = claim(out, realism)
     claim_methods(out, {"localiser": localiser}, {"localiser": "whitened-srp-phat"})

@@ -126,7 +126,7 @@ def claims(rows, stale: str | None = None) -> list[str]:
 
 def _localiser(path) -> str:
     from armear_jax.localisation import LOCALISER_TITLES
-    from studies._realism import methods_of
+    from studies.folders import methods_of
 
     name = methods_of(Path(path).parent, {"localiser": "whitened-srp-phat"})["localiser"]
     return LOCALISER_TITLES[name] + (" (the paper's)" if name == "whitened-srp-phat" else
