@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.stats import bootstrap_mean, format_interval, scale, wilson
+from studies.stats import bootstrap_mean, bootstrap_ratio, format_interval, scale, wilson
 
 HERE = Path(__file__).resolve().parent
 
@@ -72,8 +72,8 @@ def _db(interval, signed=False) -> str:
 
 
 def _enhancement_lines(paper: dict, other: dict, name: str, paper_name: str) -> list[str]:
-    lines = [f"| SNR (dB) | masks | {paper_name} SI-SDR | {name} SI-SDR | difference (paired) | mixtures |",
-             "|---|---|---|---|---|---|"]
+    lines = [f"| SNR (dB) | masks | {paper_name} SI-SDR | {name} SI-SDR | difference (paired) | {paper_name} WER | "
+             f"{name} WER | difference (paired) | mixtures |", "|---|---|---|---|---|---|---|---|---|"]
     shared = [k for k in set(paper) & set(other) if k[5] == DEVICE]
     for snr in sorted({float(k[4]) for k in shared}):
         for masks in ("oracle", "dnn"):
@@ -83,10 +83,22 @@ def _enhancement_lines(paper: dict, other: dict, name: str, paper_name: str) -> 
             seconds = [float(paper[k]["seconds"]) for k in keys]
             a = np.array([float(paper[k]["si_sdr_db"]) for k in keys])
             b = np.array([float(other[k]["si_sdr_db"]) for k in keys])
-            lines.append(f"| {snr:g} | {masks} | {_db(bootstrap_mean(a, weights=seconds))} | "
-                         f"{_db(bootstrap_mean(b, weights=seconds))} | "
-                         f"{_db(bootstrap_mean(b - a, weights=seconds), True)} | {len(keys)} |")
+            cells = [_db(bootstrap_mean(a, weights=seconds)), _db(bootstrap_mean(b, weights=seconds)),
+                     _db(bootstrap_mean(b - a, weights=seconds), True), *_wer_cells(paper, other, keys)]
+            lines.append(f"| {snr:g} | {masks} | " + " | ".join(cells) + f" | {len(keys)} |")
     return lines
+
+
+def _wer_cells(paper: dict, other: dict, keys) -> list[str]:
+    """Word-weighted WER of each method and their paired difference (a cluster bootstrap over the mixtures of
+    ``Σ (e_new - e_paper) / Σ words``); dashes when a row has no transcript."""
+    if any(paper[k].get("wer", "") == "" or other[k].get("wer", "") == "" for k in keys):
+        return ["–", "–", "–"]
+    words = np.array([float(paper[k]["words"]) for k in keys])
+    a = np.array([float(paper[k]["wer"]) for k in keys]) * words
+    b = np.array([float(other[k]["wer"]) for k in keys]) * words
+    return [_pct(scale(bootstrap_ratio(a, words), 100)), _pct(scale(bootstrap_ratio(b, words), 100)),
+            _pct(scale(bootstrap_ratio(b - a, words), 100), True)]
 
 
 def block(study: str) -> str | None:

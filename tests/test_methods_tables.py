@@ -54,4 +54,20 @@ def test_enhancement_compares_the_listening_pose_and_weights_by_duration(studies
     _write(studies_root / "enhancement" / "results" / "quick-lab-gev", fields, other)
     row = next(line for line in methods_tables.block("enhancement").splitlines() if line.startswith("| 0 | oracle"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[3].startswith("13.5 [") and cells[4].startswith("+3.5 [") and cells[5] == "2"  # (2*1+4*3)/4
+    assert cells[3].startswith("13.5 [") and cells[4].startswith("+3.5 [") and cells[-1] == "2"  # (2*1+4*3)/4
+    assert cells[5:8] == ["–", "–", "–"]  # no transcripts in these folders
+
+
+def test_enhancement_wer_is_word_weighted_and_paired(studies_root):
+    """Kills: an unweighted mean of per-mixture WERs, the WER difference taken the wrong way round."""
+    fields = [*methods_tables.KEYS["enhancement"], "si_sdr_db", "seconds", "wer", "words"]
+    base = dict(speech_doa=45.0, noise_doa=130.0, noise="drill", snr_db=5.0, masks="dnn", device="optim",
+                si_sdr_db=10.0, seconds=1.0)
+    paper = [dict(base, segment=0, wer=0.5, words=10), dict(base, segment=1, wer=0.0, words=30)]
+    other = [dict(paper[0], wer=0.4), dict(paper[1], wer=0.1)]
+    _write(studies_root / "enhancement" / "results" / "quick-lab", fields, paper)
+    _write(studies_root / "enhancement" / "results" / "quick-lab-gev", fields, other)
+    row = next(line for line in methods_tables.block("enhancement").splitlines() if line.startswith("| 5 | dnn"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[5].startswith("12.5 [") and cells[6].startswith("17.5 [")  # 5/40 and (4+3)/40, not 25 and 25
+    assert cells[7].startswith("+5.0 [")
