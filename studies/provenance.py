@@ -188,8 +188,8 @@ def _show(root: Path, commit: str, path: str) -> str | None:
 
 
 def _reproduced_commit(folder, base: str, root: Path) -> str | None:
-    """The commit in `folder`/reproduced.json (`studies.reproduce`) when it is in this repository and descends
-    from `base`, the commit that made the results; else None."""
+    """The commit in `folder`/reproduced.json (`studies.reproduce`) when it is in this repository, descends
+    from `base` (the commit that made the results) and is an ancestor of HEAD; else None."""
     try:
         commit = str(json.loads((Path(folder) / "reproduced.json").read_text()).get("commit", "")).strip()
     except (OSError, ValueError, AttributeError):
@@ -198,6 +198,8 @@ def _reproduced_commit(folder, base: str, root: Path) -> str | None:
         return None
     if _git(root, "merge-base", "--is-ancestor", base, commit).returncode != 0:
         return None
+    if _git(root, "merge-base", "--is-ancestor", commit, "HEAD").returncode != 0:
+        return None  # made after this checkout's HEAD (an older checkout): it vouches for code not here
     return commit
 
 

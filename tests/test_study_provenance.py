@@ -106,7 +106,8 @@ def test_imported_modules_resolves_relative_and_nested_imports():
 
 def test_a_reproduction_moves_the_staleness_base_forward_but_only_along_history(repo):
     """Kills: reproduced.json ignored, a reproduction at a commit that does not descend from the results' commit
-    (another branch, an older one) accepted, the reason not naming the reproduction."""
+    (another branch, an older one) accepted, one made after HEAD (an older checkout) accepted, the reason not
+    naming the reproduction."""
     made = _commit_file(repo, "studies/ssl/run.py", "import armear_jax.a\n")
     folder = repo / "results"
     folder.mkdir()
@@ -118,6 +119,9 @@ def test_a_reproduction_moves_the_staleness_base_forward_but_only_along_history(
     changed = _commit_file(repo, "armear_jax/a.py", "x = 3\n")
     reason = provenance.staleness(folder, "ssl", root=repo)
     assert reason.startswith(f"made at {made} (reproduced at {refactor}), before {changed}")
+    _git(repo, "checkout", "-q", "--detach", made)  # a checkout older than the reproduction: the results' own
+    assert provenance.staleness(folder, "ssl", root=repo) is None
+    _git(repo, "checkout", "-q", "--detach", changed)
     older = _git(repo, "rev-list", "--max-parents=0", "HEAD")[:7]  # before the results were made
     (folder / "reproduced.json").write_text(json.dumps({"commit": older}))
     assert "reproduced" not in provenance.staleness(folder, "ssl", root=repo)
