@@ -21,7 +21,8 @@ HERE = Path(__file__).resolve().parent
 METHODS = {
     "ssl": ("localiser", "whitened-srp-phat", {"whitened-srp-phat": "results/quick-lab",
                                                "gevd-music": "results/quick-lab-gevd-music"}),
-    "enhancement": ("beamformer", "mvdr", {"mvdr": "results/quick-lab", "gev": "results/quick-lab-gev"}),
+    "enhancement": ("beamformer", "mvdr", {"mvdr": "results/quick-lab", "gev": "results/quick-lab-gev",
+                                           "mwf": "results/quick-lab-mwf"}),
 }
 KEYS = {"ssl": ("speech_doa", "noise_doa", "noise", "snr_db", "masks"),
         "enhancement": ("speech_doa", "segment", "noise_doa", "noise", "snr_db", "device", "masks")}
