@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent  # this checkout
 MARKERS = ("provenance.json", "realism.json")  # the first with a commit wins
 PACKAGES = ("armear_jax", "studies", "training")  # where an import can reach this repository's code
-DATA = "armear_jax/"  # package data (weights, layouts, speech) counts whole: no import names it
+DATA = "armear_jax/"  # package data (weights, layouts, speech): no import names it, the code names it (`_named_data`)
 
 # Each study's entry module; what it depends on is what that module imports, followed through this repository.
 STUDY_RUNS: dict[str, str] = {
@@ -97,26 +97,42 @@ def staleness(folder, study: str, root=None) -> str | None:
 def study_files(study: str, root=None, commit: str = "HEAD") -> list[str]:
     """The files at `commit` that `study`'s numbers depend on: its entry module (`STUDY_RUNS`), every module of
     this repository (`PACKAGES`) it imports, followed transitively (imports inside functions and the packages'
-    ``__init__`` files included), and all package data under `DATA`. Imports by a computed name
-    (``importlib``) are not followed; a test keeps them out of the studies' code."""
+    ``__init__`` files included), and the package data under `DATA` that this code names (`_named_data`).
+    Imports by a computed name (``importlib``) are not followed; a test keeps them out of the studies' code."""
     root = Path(root) if root is not None else ROOT
     if study not in STUDY_RUNS:
         raise ValueError(f"unknown study {study!r}: expected one of {sorted(STUDY_RUNS)}")
     listed = _git(root, "ls-tree", "-r", "--name-only", commit)
     files = set(listed.stdout.splitlines()) if listed.returncode == 0 else set()
     seen: set[str] = set()
+    sources: list[str] = []
     todo = [STUDY_RUNS[study]]
     while todo:
         path = todo.pop()
         if path in seen or path not in files:
             continue
         seen.add(path)
-        for name in imported_modules(_show(root, commit, path) or "", path):
+        sources.append(_show(root, commit, path) or "")
+        for name in imported_modules(sources[-1], path):
             parts = name.split(".")
             if parts[0] in PACKAGES:
                 todo += [f for i in range(1, len(parts) + 1) if (f := _module_file(parts[:i], files))]
-    data = {f for f in files if f.startswith(DATA) and not f.endswith((".py", ".md"))}
-    return sorted(seen | data)
+    return sorted(seen | _named_data(files, "\n".join(sources)))
+
+
+def _named_data(files, source: str) -> set[str]:
+    """The package data files (under `DATA`, neither code nor prose) that `source` can reach by name: a file
+    ``.../data/NAME[/...]`` counts when NAME or its stem appears in the source (``"mask_net_small.msgpack"``
+    brings in its ``.json`` too; ``"speech"`` the whole folder). A weight file the code never names, such as
+    another configuration's, does not make a study's results stale."""
+    out = set()
+    for f in files:
+        if not f.startswith(DATA) or f.endswith((".py", ".md")) or "/data/" not in f:
+            continue
+        name = f.split("/data/", 1)[1].split("/")[0]
+        if name in source or name.split(".")[0] in source:
+            out.add(f)
+    return out
 
 
 def imported_modules(source: str, path: str) -> set[str]:

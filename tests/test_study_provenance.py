@@ -75,7 +75,8 @@ def test_staleness_follows_the_study_code_in_a_git_repo(repo):
 
 def test_a_docstring_or_comment_edit_leaves_results_current_and_package_data_does_not(repo):
     """Kills: a docstring or comment edit counted as a change, a code change inside a function that keeps its
-    docstring missed, package data (weights) not counted because no import names it."""
+    docstring missed, package data (weights) the code names not counted because no import names it, data it
+    never names counted."""
     made = _commit_file(repo, "studies/ssl/run.py", '"""Run."""\nimport armear_jax.a\n')
     folder = repo / "results"
     folder.mkdir()
@@ -89,7 +90,10 @@ def test_a_docstring_or_comment_edit_leaves_results_current_and_package_data_doe
     assert provenance.staleness(folder, "ssl", root=repo) is None
     _commit_file(repo, "armear_jax/a.py", '"""Module, reworded."""\nx = 1\n\n\ndef f():\n    """Doc."""\n    return -x\n')
     assert provenance.staleness(folder, "ssl", root=repo).endswith("changed armear_jax/a.py")
+    _commit_file(repo, "armear_jax/a.py", '"""Module."""\nWEIGHTS = "weights.json"\n\n\ndef f():\n    return -1\n')
     (folder / "provenance.json").write_text(json.dumps({"commit": _git(repo, "rev-parse", "--short", "HEAD")}))
+    _commit_file(repo, "armear_jax/data/other.json", "[2]\n")  # data no code of the study names
+    assert provenance.staleness(folder, "ssl", root=repo) is None
     _commit_file(repo, "armear_jax/data/weights.json", "[1]\n")
     assert provenance.staleness(folder, "ssl", root=repo).endswith("changed armear_jax/data/weights.json")
 
@@ -178,6 +182,7 @@ def test_each_study_depends_on_its_own_code_and_nothing_it_cannot_see():
         code = [f for f in files if f.endswith(".py")]
         assert entry in files and "armear_jax/__init__.py" in files and "armear_jax/stft.py" in files
         assert "armear_jax/data/mask_net_small.msgpack" in files
+        assert "armear_jax/data/mask_net_small.json" in files
         assert not any(f.startswith(("armear_jax/cli/", "hardware/", "tests/")) for f in files)
         for path in code:
             text = provenance._show(provenance.ROOT, "HEAD", path)
@@ -187,6 +192,19 @@ def test_each_study_depends_on_its_own_code_and_nothing_it_cannot_see():
     assert "studies/pose_optimisation/run.py" in provenance.study_files("reference_selection")
     with pytest.raises(ValueError, match="unknown study 'nope'"):
         provenance.study_files("nope")
+
+
+def test_data_counts_when_the_code_names_it():
+    """Kills: every data file counted (a causal masker shipped would stale every study), or none (a retrained
+    shipped masker would leave them current)."""
+    files = ["armear_jax/data/mask_net_small.msgpack", "armear_jax/data/mask_net_small.json",
+             "armear_jax/data/mask_net_causal.msgpack", "armear_jax/data/speech/utt0001.ogg",
+             "armear_jax/arm/data/poses.json", "armear_jax/stft.py", "armear_jax/data/README.md"]
+    source = 'WEIGHTS = "mask_net_small.msgpack"\nfolder = files("armear_jax") / "data" / "speech"\n'
+    assert provenance._named_data(files, source) == {
+        "armear_jax/data/mask_net_small.msgpack", "armear_jax/data/mask_net_small.json",
+        "armear_jax/data/speech/utt0001.ogg"}
+    assert provenance._named_data(files, source + 'POSES = "poses.json"')  >= {"armear_jax/arm/data/poses.json"}
 
 
 def test_a_current_summary_checks_its_claims_and_a_stale_one_does_not(tmp_path):
