@@ -32,49 +32,53 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from armear_jax import _checks
-from armear_jax.arm.kinematics import ArmModel, mic_positions
 from armear_jax.beamforming import BEAMFORMERS, REFERENCE_MIC, beamformer_weights
 from armear_jax.covariance import OnlineScmState, online_scm_init, online_scm_update
-from armear_jax.grids import azimuth, azimuth_ring
-from armear_jax.localisation import srp_weights, whitened_scm
+from armear_jax.grids import azimuth, icosphere
+from armear_jax.localisation import local_grid, median_azimuth, srp_weights, whitened_scm
 from armear_jax.mask_net import REFERENCE_RMS, MaskNetConfig, log_magnitude, stream_init as masker_init
 from armear_jax.mask_net import StreamState as MaskerState, stream_update as masker_update
 from armear_jax.numerics import abs_sq, phase_normalise, safe_divide, tiny
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig
 from armear_jax.steering import mic_pairs
 
-__all__ = ["TrackerConfig", "StreamConfig", "StreamParams", "TrackerState", "StreamState", "StreamOutput",
+if TYPE_CHECKING:  # the CLI lists this module's names without loading MuJoCo
+    from armear_jax.arm.kinematics import ArmModel
+
+__all__ = ["TrackerConfig", "StreamConfig", "StreamParams", "TrackerState", "StreamState", "StreamOutput", "tracker_init",
            "STREAM_LOCALISERS", "stream_params", "stream_init", "stream_update", "process", "latency_samples"]
 
 
 @dataclasses.dataclass(frozen=True)
 class TrackerConfig:
-    """The talker tracker (per-frame rates; a frame is one hop, 8 ms at the defaults).
+    """The talker tracker (rates per frame; a frame is one hop, 8 ms at the defaults).
 
     Activity ``a(t) = Σ_f M(t, f) P(t, f) / Σ_f P(t, f)`` is the pooled mask's share of the frame's power P on
     the SSL channels (level-free, in [0, 1]), smoothed at `activity_rate`. A talker starts when the smoothed
-    activity rises above `start` and stops after `hold_frames` frames below `stop`. While one is active the
-    azimuth phasor ``z ← z + azimuth_rate · a(t) (e^{jθ(t)} - z)`` follows the frame peaks θ(t); a start resets
-    it to the current peak.
+    activity rises above `start` and stops after `hold_frames` frames below `stop`. The tracked azimuth is the
+    circular median (`localisation.median_azimuth`, the offline SSL's statistic) of the last `window` map peaks
+    made while a talker was active, each weighted by its frame's activity: robust to the scattered peaks of
+    noise-dominated frames, as a running mean is not. A start empties the window.
     """
 
     activity_rate: float = 0.1
     start: float = 0.4
     stop: float = 0.25
     hold_frames: int = 40
-    azimuth_rate: float = 0.05
+    window: int = 48  # map peaks (48 x 4 frames: 1.5 s at the defaults)
 
     def __post_init__(self):
-        for name in ("activity_rate", "azimuth_rate"):
-            if not 0.0 < getattr(self, name) <= 1.0:
-                raise ValueError(f"`{name}` must be in (0, 1]; got {getattr(self, name)}.")
+        if not 0.0 < self.activity_rate <= 1.0:
+            raise ValueError(f"`activity_rate` must be in (0, 1]; got {self.activity_rate}.")
+        if self.window < 1:
+            raise ValueError(f"`window` must be >= 1 map; got {self.window}.")
         if not 0.0 <= self.stop <= self.start <= 1.0:
             raise ValueError(f"need 0 <= stop <= start <= 1; got stop={self.stop}, start={self.start}.")
         if self.hold_frames < 1:
@@ -128,6 +132,8 @@ class StreamConfig:
       frequency_range: ``(lo, hi)`` Hz of the SSL band (None: every bin but DC, as offline).
       ssl_every: the map (and the tracker's azimuth) is computed every `ssl_every` frames (4: every 32 ms); the
         SSL SCMs are updated every frame.
+      refine_deg, refine_num: the coarse grid's peak is refined on a ``refine_num²`` local grid ±`refine_deg`
+        around it (`localisation.local_grid`; ``refine_num <= 1``: no refinement).
       beamformer: a name in `beamforming.BEAMFORMERS`; reference: its 0-based reference mic (15 = mic 16).
       beam_alpha: the floor of the beamformer SCMs' rate (memory ``1 / beam_alpha`` frames; 0.005 is 0.64 s).
       refresh: K, the frames between weight refreshes.
@@ -143,6 +149,8 @@ class StreamConfig:
     ssl_loading: float = 1e-3
     frequency_range: tuple[float, float] | None = None
     ssl_every: int = 4
+    refine_deg: float = 8.0
+    refine_num: int = 5
     beamformer: str = "mvdr"
     reference: int = REFERENCE_MIC
     beam_alpha: float = 0.005
@@ -164,6 +172,8 @@ class StreamConfig:
             raise ValueError(f"`ssl_channels` must name two or more distinct channels; got {self.ssl_channels}.")
         if not 0.0 < self.alpha <= 1.0 or not 0.0 < self.beam_alpha <= 1.0:
             raise ValueError(f"`alpha` and `beam_alpha` must be in (0, 1]; got {self.alpha}, {self.beam_alpha}.")
+        if self.refine_num > 1 and not 0.0 < self.refine_deg < 90.0:
+            raise ValueError(f"`refine_deg` must be in (0, 90); got {self.refine_deg}.")
         if self.refresh < 1 or self.ssl_every < 1:
             raise ValueError(f"`refresh` and `ssl_every` must be >= 1 frame; got {self.refresh}, {self.ssl_every}.")
         if self.stft.n_fft % self.stft.hop:
@@ -186,19 +196,24 @@ class StreamParams(NamedTuple):
 
 
 def stream_params(arm: ArmModel, grid: jax.Array | None = None, masker_variables=None) -> StreamParams:
-    """`StreamParams` with the default grid, 72 azimuths (5°) at 0° elevation."""
-    grid = azimuth_ring(72) if grid is None else jnp.asarray(grid, jnp.float32)
+    """`StreamParams` with the default coarse grid, the 162 directions of `icosphere(2)` (about 17° apart; each
+    peak is refined on a local grid, `StreamConfig.refine_num`). A ring at one elevation does not serve: sub-arrays
+    A and B lie in two planes, and a talker 20-30° above them is confused front to back on a 0° ring."""
+    grid = icosphere(2) if grid is None else jnp.asarray(grid, jnp.float32)
     _checks.check_rank(grid, 2, "grid", "[G, 3] (unit vectors)")
     return StreamParams(arm, grid, masker_variables)
 
 
 class TrackerState(NamedTuple):
     activity: jax.Array  # smoothed activity, scalar
-    phasor: jax.Array  # complex scalar, the smoothed azimuth e^{jθ}
     active: jax.Array  # bool
     quiet: jax.Array  # int32, frames below `stop` while active
     peak_azimuth: jax.Array  # rad, the last map's peak direction
     peak: jax.Array  # the last map's peak value
+    history: jax.Array  # [W] rad, the last W map peaks (a ring)
+    weights: jax.Array  # [W] their activities (0: not made while a talker was active)
+    maps: jax.Array  # int32, maps made (the ring's write position)
+    tracked: jax.Array  # rad, the tracked azimuth
 
 
 class StreamState(NamedTuple):
@@ -250,8 +265,7 @@ def stream_init(config: StreamConfig, num_channels: int = 16) -> StreamState:
     n_fft, hop, bins = config.stft.n_fft, config.stft.hop, config.stft.num_bins
     lo, hi = _ssl_bins(config)
     weights = jnp.zeros((bins, num_channels), jnp.complex64).at[:, config.reference].set(1.0)
-    tracker = TrackerState(jnp.float32(0.0), jnp.complex64(1.0), jnp.bool_(False), jnp.int32(0), jnp.float32(0.0),
-                           jnp.float32(0.0))
+    tracker = tracker_init(config.tracker)
     return StreamState(
         frame=jnp.int32(0), analysis=jnp.zeros((num_channels, n_fft - hop), jnp.float32),
         synthesis=jnp.zeros((n_fft - hop,), jnp.float32), level=jnp.float32(0.0),
@@ -284,19 +298,29 @@ def _masks(config: StreamConfig, params: StreamParams, state: StreamState, frame
     return masker, level, masks
 
 
+def tracker_init(tracker: TrackerConfig) -> TrackerState:
+    """No talker, an empty window."""
+    zero = jnp.float32(0.0)
+    window = jnp.zeros((tracker.window,), jnp.float32)
+    return TrackerState(zero, jnp.bool_(False), jnp.int32(0), zero, zero, window, window, jnp.int32(0), zero)
+
+
 def _track(tracker: TrackerConfig, state: TrackerState, activity, mapped, peak_azimuth, peak):
-    """Activity hysteresis every frame; the azimuth phasor moves on the frames with a new map (`mapped`)."""
+    """Activity hysteresis every frame; a frame with a new map (`mapped`) adds its peak to the window."""
     smoothed = (1.0 - tracker.activity_rate) * state.activity + tracker.activity_rate * activity
     started = ~state.active & (smoothed > tracker.start)
     quiet = jnp.where(state.active & (smoothed < tracker.stop), state.quiet + 1, 0)
     stopped = state.active & (quiet >= tracker.hold_frames)
     active = (state.active | started) & ~stopped
     peak_azimuth = jnp.where(mapped, peak_azimuth, state.peak_azimuth)
-    target = jax.lax.complex(jnp.cos(peak_azimuth), jnp.sin(peak_azimuth)).astype(jnp.complex64)
-    step = jnp.where(active & mapped, tracker.azimuth_rate * activity, 0.0).astype(jnp.complex64)
-    phasor = jnp.where(started, target, state.phasor + step * (target - state.phasor))
-    new = TrackerState(smoothed, phasor, active, jnp.where(active, quiet, 0).astype(jnp.int32), peak_azimuth,
-                       jnp.where(mapped, peak, state.peak))
+    weights = jnp.where(started, jnp.zeros_like(state.weights), state.weights)
+    slot = state.maps % tracker.window
+    history = jnp.where(mapped, state.history.at[slot].set(peak_azimuth), state.history)
+    weights = jnp.where(mapped, weights.at[slot].set(jnp.where(active, activity, 0.0)), weights)
+    tracked = jnp.where(jnp.any(weights > 0), median_azimuth(history, weights), state.tracked)
+    new = TrackerState(smoothed, active, jnp.where(active, quiet, 0).astype(jnp.int32), peak_azimuth,
+                       jnp.where(mapped, peak, state.peak), history, weights,
+                       state.maps + mapped.astype(jnp.int32), tracked)
     return new, started, stopped
 
 
@@ -338,11 +362,21 @@ def stream_update(config: StreamConfig, params: StreamParams, state: StreamState
     mapped = (state.frame + 1) % config.ssl_every == 0
 
     def localise(_):
+        from armear_jax.arm.kinematics import mic_positions
+
         mics = mic_positions(params.arm, q.astype(jnp.float32))[channels]
-        steering = srp_weights(mics, params.grid, config.sample_rate, config.stft, config.frequency_range).steering
-        power_map = STREAM_LOCALISERS[config.localiser](ssl.phi_xx, ssl.phi_bb, band, steering, config.ssl_loading)
-        best = jnp.argmax(power_map)
-        return azimuth(params.grid[best]), power_map[best]
+
+        def peak(directions):
+            steering = srp_weights(mics, directions, config.sample_rate, config.stft, config.frequency_range).steering
+            power_map = STREAM_LOCALISERS[config.localiser](ssl.phi_xx, ssl.phi_bb, band, steering,
+                                                            config.ssl_loading)
+            best = jnp.argmax(power_map)
+            return directions[best], power_map[best]
+
+        direction, value = peak(params.grid)
+        if config.refine_num > 1:  # a second, local grid around the coarse peak (`localisation.local_grid`)
+            direction, value = peak(local_grid(direction, config.refine_deg, config.refine_num))
+        return azimuth(direction), value
 
     peak_azimuth, peak = jax.lax.cond(mapped, localise, lambda _: (state.tracker.peak_azimuth, state.tracker.peak),
                                       None)
@@ -369,7 +403,7 @@ def stream_update(config: StreamConfig, params: StreamParams, state: StreamState
 
     new_state = StreamState(state.frame + 1, samples[:, size:], overlap[size:], level, masker, ssl, beam, filters,
                             tracker)
-    out = StreamOutput(enhanced, _degrees(tracker.peak_azimuth), tracker.peak, _degrees(jnp.angle(tracker.phasor)),
+    out = StreamOutput(enhanced, _degrees(tracker.peak_azimuth), tracker.peak, _degrees(tracker.tracked),
                        activity, tracker.active, started, stopped, _db(hop[config.reference]), _db(enhanced))
     return new_state, out
 

@@ -274,10 +274,25 @@ class Recorder:
         self._report_overruns(overruns)
         return self._to_mics(frames)
 
-    def _to_mics(self, frames: np.ndarray) -> np.ndarray:
-        """Device frames ``[N, 16]`` -> ``[16, N']`` float32 at 16 kHz in mic order."""
+    def device_frames(self, first: int, count: int) -> np.ndarray:
+        """Device frames ``first .. first + count - 1`` of the running stream as ``[16, count]`` float32 in mic
+        order at the *device* rate, not resampled (a stream that reads chunk after chunk resamples across their
+        edges itself, `hardware.listen_io.LiveCapture`). ValueError when they are not, or no longer, in the ring
+        buffer; poll `frames_written` to wait for them."""
+        if self._buffer is None:
+            raise ValueError("the stream is not running; call start() (or use `with recorder:`) first.")
+        frames, _ = self._buffer.read(first, count)
+        return self._mic_order(frames)
+
+    def _mic_order(self, frames: np.ndarray) -> np.ndarray:
+        """Device frames ``[N, 16]`` -> ``[16, N]`` float32 in mic order (the channel map applied)."""
         audio = np.empty((CHANNELS, len(frames)), np.float32)
         audio[list(self.channel_map)] = to_float(frames).T
+        return audio
+
+    def _to_mics(self, frames: np.ndarray) -> np.ndarray:
+        """Device frames ``[N, 16]`` -> ``[16, N']`` float32 at 16 kHz in mic order."""
+        audio = self._mic_order(frames)
         if self.config.samplerate != TARGET_RATE:
             from scipy.signal import resample_poly
 

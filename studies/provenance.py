@@ -29,6 +29,7 @@ STUDY_RUNS: dict[str, str] = {
     "overall": "studies/overall/run.py",
     "pose_optimisation": "studies/pose_optimisation/run.py",
     "reference_selection": "studies/reference_selection/run.py",
+    "streaming": "studies/streaming/run.py",
 }
 
 

@@ -75,7 +75,7 @@ def test_ssl_scms_are_the_papers_online_scms_of_the_offline_stft(arm, signals):
 def test_each_frames_map_is_the_offline_localisers_at_that_frames_geometry(arm, signals, localiser):
     """The arm turns (joint 1 by 0.6 rad) at frame 24: the maps after it use the new mic positions."""
     audio, masks = signals
-    config = S.StreamConfig(localiser=localiser, ssl_every=1, refresh=10_000)
+    config = S.StreamConfig(localiser=localiser, ssl_every=1, refresh=10_000, refine_num=0)
     q1, q2 = _q(), _q().at[0].add(0.6)
     joints = jnp.stack([q1] * 24 + [q2] * (FRAMES - 24))
     _, out = _run(config, arm, audio, joints, masks)
@@ -89,6 +89,16 @@ def test_each_frames_map_is_the_offline_localisers_at_that_frames_geometry(arm, 
         np.testing.assert_allclose(out.peak[frames], np.max(np.asarray(offline), axis=1), rtol=1e-4, atol=1e-6)
         expected = np.rad2deg(np.arctan2(params.grid[best, 1], params.grid[best, 0])) % 360
         np.testing.assert_allclose(np.asarray(out.azimuth_deg[frames]), expected, atol=1e-3)
+
+
+def test_refinement_searches_around_the_coarse_peak(arm, signals):
+    """Kills: the local grid ignored, or centred elsewhere than the coarse peak."""
+    audio, masks = signals
+    _, coarse = _run(S.StreamConfig(ssl_every=1, refresh=10_000, refine_num=0), arm, audio, _q(), masks)
+    _, fine = _run(S.StreamConfig(ssl_every=1, refresh=10_000, refine_deg=8.0, refine_num=5), arm, audio, _q(), masks)
+    # the local grid (odd size) holds its centre, so the refined peak is never lower and is higher somewhere
+    assert np.all(np.asarray(fine.peak) >= np.asarray(coarse.peak) - 1e-6)
+    assert np.mean(np.asarray(fine.peak) > np.asarray(coarse.peak) + 1e-6) > 0.5
 
 
 def test_map_is_held_between_ssl_frames(arm, signals):
@@ -136,40 +146,52 @@ def test_enhanced_hops_apply_the_refreshed_weights(arm, signals):
 
 
 def _track_loop(tracker, activity, peaks):
-    """The tracker as a plain loop (one map per frame)."""
-    smoothed, phasor, active, quiet = 0.0, 1.0 + 0j, False, 0
+    """The tracker as a plain loop (one map per frame), its median by brute force over the window."""
+    smoothed, active, quiet, tracked = 0.0, False, 0, 0.0
+    history, weights = np.zeros(tracker.window), np.zeros(tracker.window)
     rows = []
-    for a, theta in zip(activity, peaks):
+    for k, (a, theta) in enumerate(zip(activity, peaks)):
         smoothed = (1 - tracker.activity_rate) * smoothed + tracker.activity_rate * a
         started = (not active) and smoothed > tracker.start
         quiet = quiet + 1 if active and smoothed < tracker.stop else 0
         stopped = active and quiet >= tracker.hold_frames
         active = (active or started) and not stopped
         quiet = quiet if active else 0
-        target = np.exp(1j * theta)
-        phasor = target if started else phasor + (tracker.azimuth_rate * a if active else 0.0) * (target - phasor)
-        rows.append((started, stopped, active, np.angle(phasor)))
+        if started:
+            weights[:] = 0.0
+        history[k % tracker.window], weights[k % tracker.window] = theta, (a if active else 0.0)
+        if weights.max() > 0:
+            def cost(c):
+                return sum(w * abs((h - c + np.pi) % (2 * np.pi) - np.pi) for h, w in zip(history, weights))
+            tracked = min((h for h, w in zip(history, weights) if w > 0), key=cost)
+        rows.append((started, stopped, active, tracked))
     return rows
 
 
 def test_tracker_matches_a_plain_loop():
-    tracker = S.TrackerConfig(hold_frames=5)
+    """Kills: the hysteresis thresholds or hold swapped, the window not emptied at a start, inactive peaks counted,
+    a mean instead of the median (the outliers below would pull it)."""
+    tracker = S.TrackerConfig(hold_frames=5, window=12)
     activity = np.concatenate([np.full(20, 0.05), np.full(40, 0.9), np.full(30, 0.05), np.full(30, 0.8)])
     peaks = np.deg2rad(np.concatenate([np.full(60, 100.0), np.full(30, 10.0), np.full(30, 200.0)]))
-    peaks = peaks + np.random.default_rng(0).normal(0, 0.05, peaks.size)
-    state = S.TrackerState(jnp.float32(0), jnp.complex64(1), jnp.bool_(False), jnp.int32(0), jnp.float32(0),
-                           jnp.float32(0))
+    rng = np.random.default_rng(0)
+    peaks = peaks + rng.normal(0, 0.05, peaks.size)
+    peaks[rng.choice(np.arange(25, 60), 4, replace=False)] += np.pi / 2  # outliers while the talker is at 100°
+    state = S.tracker_init(tracker)
     got = []
     for a, theta in zip(activity, peaks):
         state, started, stopped = S._track(tracker, state, jnp.float32(a), jnp.bool_(True), jnp.float32(theta),
                                            jnp.float32(1))
-        got.append((bool(started), bool(stopped), bool(state.active), float(jnp.angle(state.phasor))))
-    expected = _track_loop(tracker, activity, peaks)
+        got.append((bool(started), bool(stopped), bool(state.active), float(state.tracked)))
+    expected = _track_loop(tracker, activity, peaks.astype(np.float32))
     assert [g[:3] for g in got] == [e[:3] for e in expected]
-    np.testing.assert_allclose([g[3] for g in got], [e[3] for e in expected], atol=1e-4)
+    # near-equal median costs may pick a neighbouring sample in float32: within the peaks' spread (σ = 0.05 rad)
+    np.testing.assert_allclose([g[3] for g in got], [e[3] for e in expected], atol=0.1)
     starts = [k for k, g in enumerate(got) if g[0]]
     stops = [k for k, g in enumerate(got) if g[1]]
     assert len(starts) == 2 and len(stops) == 1 and starts[0] < 30 < stops[0] < starts[1]
+    assert abs(np.rad2deg(got[59][3]) - 100.0) < 10.0  # the median ignores the 90° outliers
+    assert abs(np.rad2deg(got[-1][3]) % 360 - 200.0) < 10.0  # the second talker, not the first
 
 
 def test_level_invariant_with_the_causal_masker(arm, signals):

@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "calibrate": ("hardware.cli.calibrate", "play a chirp, record, write per-mic gain (dB) and delay (samples) as JSON"),
     "enhance": ("armear_jax.cli.enhance", "MVDR-enhance your own 16-channel recording made at a given pose; write a WAV"),
     "localize": ("armear_jax.cli.localize", "localise the talker in your own 16-channel recording made at a given pose"),
+    "listen": ("hardware.cli.listen", "stream a 16-channel WAV or the live 16SoundsUSB: causal masks, tracked azimuth, enhanced WAV, per-frame JSON lines"),
     "run": ("hardware.cli.run", "run the paper's pipeline with the simulated (default) or real backends"),
 }
 
