@@ -1,5 +1,7 @@
 """The whole chain one hop at a time, with the array's geometry following the arm.
 
+Over 350 lines because the docstrings carry the method; the code is about 200 lines.
+
 One `stream_init` / `stream_update` pair: each update takes one hop of 16-channel audio ``[C, hop]`` and the
 joint angles ``[7]`` at the end of that hop, and returns the enhanced hop ``[hop]`` with what the frame showed
 (`StreamOutput`). Per frame:
@@ -13,7 +15,7 @@ joint angles ``[7]`` at the end of that hop, and returns the enhanced hop ``[hop
    its peak azimuth
    (every `ssl_every` frames: the steering of a moving array is new each time, and the map is most of the
    cost);
-4. a tracker (`TrackerConfig`): speech activity from the pooled mask, a start/stop hysteresis, an azimuth
+4. a tracker (`armear_jax.tracking`): speech activity from the pooled mask, a start/stop hysteresis, an azimuth
    smoothed while a talker is active;
 5. beamforming on all channels: recursive masked SCMs (``Φ(t) = (1 - a_t) Φ(t - 1) + a_t x̂ x̂ᴴ`` with
    ``x̂ = M ⊙ Y`` as in `covariance.masked_scms`, ``a_t = max(1 / (t + 1), beam_alpha)``: the running mean of
@@ -42,47 +44,18 @@ from armear_jax import _checks
 from armear_jax.beamforming import BEAMFORMERS, REFERENCE_MIC, beamformer_weights
 from armear_jax.covariance import OnlineScmState, online_scm_init, online_scm_update
 from armear_jax.grids import azimuth, icosphere
-from armear_jax.localisation import local_grid, median_azimuth, srp_weights, whitened_scm
+from armear_jax.localisation import local_grid, srp_weights, whitened_scm
 from armear_jax.mask_net import REFERENCE_RMS, MaskNetConfig, log_magnitude, stream_init as masker_init
 from armear_jax.mask_net import StreamState as MaskerState, stream_update as masker_update
 from armear_jax.numerics import abs_sq, phase_normalise, safe_divide, tiny
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig
-from armear_jax.steering import mic_pairs
+from armear_jax.tracking import TrackerConfig, TrackerState, track, tracker_init
 
 if TYPE_CHECKING:  # the CLI lists this module's names without loading MuJoCo
     from armear_jax.arm.kinematics import ArmModel
 
-__all__ = ["TrackerConfig", "StreamConfig", "StreamParams", "TrackerState", "StreamState", "StreamOutput", "tracker_init",
+__all__ = ["TrackerConfig", "StreamConfig", "StreamParams", "TrackerState", "StreamState", "StreamOutput",
            "STREAM_LOCALISERS", "stream_params", "stream_init", "stream_update", "process", "latency_samples"]
-
-
-@dataclasses.dataclass(frozen=True)
-class TrackerConfig:
-    """The talker tracker (rates per frame; a frame is one hop, 8 ms at the defaults).
-
-    Activity ``a(t) = Σ_f M(t, f) P(t, f) / Σ_f P(t, f)`` is the pooled mask's share of the frame's power P on
-    the SSL channels (level-free, in [0, 1]), smoothed at `activity_rate`. A talker starts when the smoothed
-    activity rises above `start` and stops after `hold_frames` frames below `stop`. The tracked azimuth is the
-    circular median (`localisation.median_azimuth`, the offline SSL's statistic) of the last `window` map peaks
-    made while a talker was active, each weighted by its frame's activity: robust to the scattered peaks of
-    noise-dominated frames, as a running mean is not. A start empties the window.
-    """
-
-    activity_rate: float = 0.1
-    start: float = 0.4
-    stop: float = 0.25
-    hold_frames: int = 40
-    window: int = 48  # map peaks (48 x 4 frames: 1.5 s at the defaults)
-
-    def __post_init__(self):
-        if not 0.0 < self.activity_rate <= 1.0:
-            raise ValueError(f"`activity_rate` must be in (0, 1]; got {self.activity_rate}.")
-        if self.window < 1:
-            raise ValueError(f"`window` must be >= 1 map; got {self.window}.")
-        if not 0.0 <= self.stop <= self.start <= 1.0:
-            raise ValueError(f"need 0 <= stop <= start <= 1; got stop={self.stop}, start={self.start}.")
-        if self.hold_frames < 1:
-            raise ValueError(f"`hold_frames` must be >= 1; got {self.hold_frames}.")
 
 
 def _quadratic_map(matrix: jax.Array, steering: jax.Array) -> jax.Array:
@@ -204,18 +177,6 @@ def stream_params(arm: ArmModel, grid: jax.Array | None = None, masker_variables
     return StreamParams(arm, grid, masker_variables)
 
 
-class TrackerState(NamedTuple):
-    activity: jax.Array  # smoothed activity, scalar
-    active: jax.Array  # bool
-    quiet: jax.Array  # int32, frames below `stop` while active
-    peak_azimuth: jax.Array  # rad, the last map's peak direction
-    peak: jax.Array  # the last map's peak value
-    history: jax.Array  # [W] rad, the last W map peaks (a ring)
-    weights: jax.Array  # [W] their activities (0: not made while a talker was active)
-    maps: jax.Array  # int32, maps made (the ring's write position)
-    tracked: jax.Array  # rad, the tracked azimuth
-
-
 class StreamState(NamedTuple):
     """Everything carried from hop to hop (a pytree)."""
 
@@ -298,32 +259,6 @@ def _masks(config: StreamConfig, params: StreamParams, state: StreamState, frame
     return masker, level, masks
 
 
-def tracker_init(tracker: TrackerConfig) -> TrackerState:
-    """No talker, an empty window."""
-    zero = jnp.float32(0.0)
-    window = jnp.zeros((tracker.window,), jnp.float32)
-    return TrackerState(zero, jnp.bool_(False), jnp.int32(0), zero, zero, window, window, jnp.int32(0), zero)
-
-
-def _track(tracker: TrackerConfig, state: TrackerState, activity, mapped, peak_azimuth, peak):
-    """Activity hysteresis every frame; a frame with a new map (`mapped`) adds its peak to the window."""
-    smoothed = (1.0 - tracker.activity_rate) * state.activity + tracker.activity_rate * activity
-    started = ~state.active & (smoothed > tracker.start)
-    quiet = jnp.where(state.active & (smoothed < tracker.stop), state.quiet + 1, 0)
-    stopped = state.active & (quiet >= tracker.hold_frames)
-    active = (state.active | started) & ~stopped
-    peak_azimuth = jnp.where(mapped, peak_azimuth, state.peak_azimuth)
-    weights = jnp.where(started, jnp.zeros_like(state.weights), state.weights)
-    slot = state.maps % tracker.window
-    history = jnp.where(mapped, state.history.at[slot].set(peak_azimuth), state.history)
-    weights = jnp.where(mapped, weights.at[slot].set(jnp.where(active, activity, 0.0)), weights)
-    tracked = jnp.where(jnp.any(weights > 0), median_azimuth(history, weights), state.tracked)
-    new = TrackerState(smoothed, active, jnp.where(active, quiet, 0).astype(jnp.int32), peak_azimuth,
-                       jnp.where(mapped, peak, state.peak), history, weights,
-                       state.maps + mapped.astype(jnp.int32), tracked)
-    return new, started, stopped
-
-
 def _degrees(radians):
     return jnp.mod(jnp.rad2deg(radians), 360.0)
 
@@ -382,7 +317,7 @@ def stream_update(config: StreamConfig, params: StreamParams, state: StreamState
                                       None)
     band_power = jnp.sum(abs_sq(band), axis=0)  # [F']
     activity = safe_divide(jnp.sum(pooled[lo:hi] * band_power), jnp.sum(band_power))
-    tracker, started, stopped = _track(config.tracker, state.tracker, activity, mapped, peak_azimuth, peak)
+    tracker, started, stopped = track(config.tracker, state.tracker, activity, mapped, peak_azimuth, peak)
 
     # beamforming: recursive masked SCMs, weights refreshed every K frames
     rate = jnp.maximum(1.0 / (state.frame.astype(jnp.float32) + 1.0), config.beam_alpha).astype(frame.dtype)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from armear_jax import streaming as S
+from armear_jax.tracking import track, tracker_init
 from armear_jax.arm.kinematics import build_arm, mic_positions
 from armear_jax.arm.poses import named_pose
 from armear_jax.beamforming import beamformer_weights
@@ -177,10 +178,10 @@ def test_tracker_matches_a_plain_loop():
     rng = np.random.default_rng(0)
     peaks = peaks + rng.normal(0, 0.05, peaks.size)
     peaks[rng.choice(np.arange(25, 60), 4, replace=False)] += np.pi / 2  # outliers while the talker is at 100°
-    state = S.tracker_init(tracker)
+    state = tracker_init(tracker)
     got = []
     for a, theta in zip(activity, peaks):
-        state, started, stopped = S._track(tracker, state, jnp.float32(a), jnp.bool_(True), jnp.float32(theta),
+        state, started, stopped = track(tracker, state, jnp.float32(a), jnp.bool_(True), jnp.float32(theta),
                                            jnp.float32(1))
         got.append((bool(started), bool(stopped), bool(state.active), float(state.tracked)))
     expected = _track_loop(tracker, activity, peaks.astype(np.float32))
