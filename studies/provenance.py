@@ -220,6 +220,15 @@ def _reproduced_commit(folder, base: str, root: Path) -> str | None:
     return commit
 
 
+def summary_target(results, out, study: str) -> tuple[Path, str | None]:
+    """``(out, reason)`` for a summary of the `results` file: the output folder (made) and the results'
+    `staleness` (None when current); a summary of stale results starts with `stale_header` and makes no claim
+    checks unless asked to."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out, staleness(Path(results).parent, study)
+
+
 def stale_header(reason: str | None) -> str:
     """The line a summary starts with when its results are stale ("" when current)."""
     return f"**Stale:** {reason}" if reason else ""

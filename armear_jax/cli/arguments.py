@@ -105,3 +105,17 @@ def parse_reference(text: str | None, num_mics: int = 16) -> int | str:
     if mic is None or not 1 <= mic <= num_mics:
         raise ValueError(f"--reference must be 1..{num_mics}, 'auto' or 'auto-sdr'; got {text!r}.")
     return mic - 1
+
+
+def add_method_arguments(parser) -> None:
+    """The options every pipeline command shares: the masker weights, the MVDR reference, the localiser and the
+    beamformer by name (`localisation.LOCALISERS`, `beamforming.BEAMFORMERS`; the paper's by default)."""
+    from armear_jax.beamforming import BEAMFORMERS
+    from armear_jax.localisation import LOCALISERS
+
+    parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
+    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
+    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
+                        help="SSL method (default: the paper's whitened SRP-PHAT)")
+    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
+                        help="enhancement filter (default: the paper's Souden MVDR)")

@@ -15,8 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from armear_jax.beamforming import BEAMFORMERS
-from armear_jax.localisation import LOCALISERS
+from armear_jax.cli.arguments import add_method_arguments
 from armear_jax.room.industrial import NOISE_TYPES
 
 
@@ -29,12 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--talker-distance", type=float, default=1.5, help="talker distance from the base (m)")
     parser.add_argument("--masks", choices=("dnn", "oracle"), default="dnn",
                         help="the BLSTM masks (default, as deployed) or oracle IRMs (eq. 1)")
-    parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
-    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
-    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
-                        help="SSL method (default: the paper's whitened SRP-PHAT)")
-    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
-                        help="enhancement filter (default: the paper's Souden MVDR)")
+    add_method_arguments(parser)
     parser.add_argument("--realism", choices=("lab", "ideal"), default="lab",
                         help="simulated hardware: 'lab' (default: link scattering, mic mismatch, noise floors; "
                              "docs/realism.md) or 'ideal' (free-field point mics)")

@@ -23,9 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax.beamforming import BEAMFORMERS
-from armear_jax.cli.arguments import parse_reference
-from armear_jax.localisation import LOCALISERS
+from armear_jax.cli.arguments import add_method_arguments, parse_reference
 from armear_jax.room.industrial import NOISE_TYPES
 from hardware.cli import add_connection_arguments, add_recorder_arguments, recorder_config
 
@@ -41,12 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated room and arm (default) or the real Gen3, 16SoundsUSB and vision module")
     parser.add_argument("--masks", choices=("dnn", "oracle"), default="dnn",
                         help="the BLSTM masks (default) or oracle IRMs (simulation only: they need the clean speech)")
-    parser.add_argument("--weights", type=Path, default=None, help="mask network weights (default: the shipped model)")
-    parser.add_argument("--reference", default="16", help="MVDR reference mic, 1-16, 'auto' or 'auto-sdr' (default 16)")
-    parser.add_argument("--localiser", choices=tuple(LOCALISERS), default="whitened-srp-phat",
-                        help="SSL method (default: the paper's whitened SRP-PHAT)")
-    parser.add_argument("--beamformer", choices=tuple(BEAMFORMERS), default="mvdr",
-                        help="enhancement filter (default: the paper's Souden MVDR)")
+    add_method_arguments(parser)
     parser.add_argument("--start-pose", default="stat_1",
                         help="the pose the pipeline records from first: a named pose, 7 comma-separated angles in "
                              "degrees or a pose file (JSON with \"q_deg\"; default stat_1)")

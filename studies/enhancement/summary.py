@@ -257,13 +257,10 @@ def _beamformer(path) -> str:
 
 
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown. When the code the results depend on
-    changed after the commit that made them (`studies.provenance`) it starts with a "**Stale:**" line and the
-    claim checks are not made, unless `allow_stale`."""
+    """Write ``summary.md`` and the plot into `out`; return the Markdown (`provenance.summary_target`: stale
+    results get the stale header and no claim checks, unless `allow_stale`)."""
     rows = load(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    reason = provenance.staleness(Path(path).parent, "enhancement")
+    out, reason = provenance.summary_target(path, out, "enhancement")
     cells = _Cells(rows)
     mixtures = len({tuple(r[k] for k in ("speech_doa", "segment", "noise_doa", "noise", "snr_db")) for r in rows})
     text = "\n\n".join([part for part in [

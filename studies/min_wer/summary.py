@@ -172,13 +172,10 @@ def plot(summary: dict, out: Path) -> Path:
 
 
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown. When the code the results depend on
-    changed after the commit that made them (`studies.provenance`) it starts with a "**Stale:**" line and the
-    claim checks are not made, unless `allow_stale`."""
+    """Write ``summary.md`` and the plot into `out`; return the Markdown (`provenance.summary_target`: stale
+    results get the stale header and no claim checks, unless `allow_stale`)."""
     rows = load(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    reason = provenance.staleness(Path(path).parent, "min_wer")
+    out, reason = provenance.summary_target(path, out, "min_wer")
     summary, dropped = per_mixture(rows), skipped(rows)
     mixtures = len({k[:5] for k in summary})
     masks_kinds = [m for m in ("oracle", "dnn") if any(k[6] == m for k in summary)]

@@ -153,13 +153,10 @@ def claims(rows, stale: str | None = None) -> list[str]:
 
 
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
-    the code the results depend on changed after the commit that made them (`studies.provenance`), and the
-    claim checks are then not made, unless `allow_stale`."""
+    """Write ``summary.md`` and the plot into `out`; return the Markdown (`provenance.summary_target`: stale
+    results get the stale header and no claim checks, unless `allow_stale`)."""
     rows = load(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    reason = provenance.staleness(Path(path).parent, "overall")
+    out, reason = provenance.summary_target(path, out, "overall")
     stale = provenance.stale_header(reason)
     text = "\n\n".join([part for part in [
         stale, f"# Overall system: {len(rows)} pipeline runs",

@@ -134,13 +134,10 @@ def _localiser(path) -> str:
 
 
 def summarise(path, out: Path, allow_stale: bool = False) -> str:
-    """Write ``summary.md`` and the plot into `out`; return the Markdown. It starts with a "**Stale:**" line when
-    the code the results depend on changed after the commit that made them (`studies.provenance`), and the
-    claim checks are then not made, unless `allow_stale`."""
+    """Write ``summary.md`` and the plot into `out`; return the Markdown (`provenance.summary_target`: stale
+    results get the stale header and no claim checks, unless `allow_stale`)."""
     rows = load(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    reason = provenance.staleness(Path(path).parent, "ssl")
+    out, reason = provenance.summary_target(path, out, "ssl")
     stale = provenance.stale_header(reason)
     head = stale + "\n\n" if stale else ""
     text = f"""{head}## Localised within ±15° (the paper's ER₁₅), arm in Stat. 1, sub-arrays A+B
