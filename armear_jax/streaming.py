@@ -48,6 +48,7 @@ from armear_jax.localisation import local_grid, srp_weights, whitened_scm
 from armear_jax.mask_net import REFERENCE_RMS, MaskNetConfig, log_magnitude, stream_init as masker_init
 from armear_jax.mask_net import StreamState as MaskerState, stream_update as masker_update
 from armear_jax.numerics import abs_sq, phase_normalise, safe_divide, tiny
+from armear_jax.steering import SPEED_OF_SOUND, far_field_delays
 from armear_jax.stft import DEFAULT, SAMPLE_RATE, StftConfig
 from armear_jax.tracking import TrackerConfig, TrackerState, track, tracker_init
 
@@ -55,7 +56,7 @@ if TYPE_CHECKING:  # the CLI lists this module's names without loading MuJoCo
     from armear_jax.arm.kinematics import ArmModel
 
 __all__ = ["TrackerConfig", "StreamConfig", "StreamParams", "TrackerState", "StreamState", "StreamOutput",
-           "STREAM_LOCALISERS", "stream_params", "stream_init", "stream_update", "process", "latency_samples"]
+           "STREAM_LOCALISERS", "band_steering", "stream_params", "stream_init", "stream_update", "process", "latency_samples"]
 
 
 def _quadratic_map(matrix: jax.Array, steering: jax.Array) -> jax.Array:
@@ -103,8 +104,9 @@ class StreamConfig:
       localiser: a name in `STREAM_LOCALISERS`.
       ssl_loading: relative diagonal loading of Φ̂_BB in the whitening.
       frequency_range: ``(lo, hi)`` Hz of the SSL band (None: every bin but DC, as offline).
-      ssl_every: the map (and the tracker's azimuth) is computed every `ssl_every` frames (4: every 32 ms); the
-        SSL SCMs are updated every frame.
+      ssl_every: the map (and the tracker's azimuth) is computed every `ssl_every` frames (8: every 64 ms, 15
+        maps a second; one map costs about as much as 30 frames of everything else); the SSL SCMs are updated
+        every frame.
       refine_deg, refine_num: the coarse grid's peak is refined on a ``refine_num²`` local grid ±`refine_deg`
         around it (`localisation.local_grid`; ``refine_num <= 1``: no refinement).
       beamformer: a name in `beamforming.BEAMFORMERS`; reference: its 0-based reference mic (15 = mic 16).
@@ -121,7 +123,7 @@ class StreamConfig:
     localiser: str = "whitened-srp-phat"
     ssl_loading: float = 1e-3
     frequency_range: tuple[float, float] | None = None
-    ssl_every: int = 4
+    ssl_every: int = 8
     refine_deg: float = 8.0
     refine_num: int = 5
     beamformer: str = "mvdr"
@@ -209,6 +211,31 @@ class StreamOutput(NamedTuple):
 def latency_samples(config: StreamConfig = StreamConfig()) -> int:
     """Samples between an input sample and its enhanced output: ``n_fft - hop``."""
     return config.stft.n_fft - config.stft.hop
+
+
+STEERING_BLOCK = 16  # bins per block of `band_steering`
+
+
+def band_steering(mics: jax.Array, directions: jax.Array, lo: int, hi: int, sample_rate: float = SAMPLE_RATE,
+                  n_fft: int = DEFAULT.n_fft, speed_of_sound: float = SPEED_OF_SOUND) -> jax.Array:
+    """`steering.far_field_steering` on the STFT bins ``lo..hi-1``, rearranged ``[F', C, G]`` as `SrpWeights`, with
+    about 1/8 of its sines and cosines: ``exp(jkφ) = exp(j(lo + 16a)φ) · exp(jbφ)`` for bin ``k = lo + 16a + b``
+    (φ = 2π Δf r·θ / c), two small tables multiplied out. The stream recomputes the steering at every map (the
+    geometry follows the arm), where the transcendentals were half the map's cost. Float32 phases of up to
+    ``hi φ``: the same rounding as the direct ``2π f r·θ / c``."""
+    delays = far_field_delays(mics, directions, speed_of_sound).T  # [C, G] seconds
+    step = 2.0 * np.pi * sample_rate / n_fft  # rad/s per bin
+    count = hi - lo
+    blocks = -(-count // STEERING_BLOCK)
+    fine = np.arange(STEERING_BLOCK, dtype=np.float32)  # b
+    coarse = (lo + STEERING_BLOCK * np.arange(blocks)).astype(np.float32)  # lo + 16 a
+
+    def table(multiples):
+        phase = jnp.asarray(multiples * step, delays.dtype)[:, None, None] * delays[None]
+        return jax.lax.complex(jnp.cos(phase), jnp.sin(phase))  # [K, C, G]
+
+    product = table(coarse)[:, None] * table(fine)[None]  # [A, 16, C, G]
+    return product.reshape(blocks * STEERING_BLOCK, *delays.shape)[:count]
 
 
 def _ssl_bins(config: StreamConfig) -> tuple[int, int]:
@@ -302,7 +329,7 @@ def stream_update(config: StreamConfig, params: StreamParams, state: StreamState
         mics = mic_positions(params.arm, q.astype(jnp.float32))[channels]
 
         def peak(directions):
-            steering = srp_weights(mics, directions, config.sample_rate, config.stft, config.frequency_range).steering
+            steering = band_steering(mics, directions, lo, hi, config.sample_rate, config.stft.n_fft)
             power_map = STREAM_LOCALISERS[config.localiser](ssl.phi_xx, ssl.phi_bb, band, steering,
                                                             config.ssl_loading)
             best = jnp.argmax(power_map)

@@ -30,7 +30,7 @@ class TrackerConfig:
     start: float = 0.4
     stop: float = 0.25
     hold_frames: int = 40
-    window: int = 48  # map peaks (48 x 4 frames: 1.5 s at the defaults)
+    window: int = 24  # map peaks (24 x 8 frames: 1.5 s at the defaults)
 
     def __post_init__(self):
         if not 0.0 < self.activity_rate <= 1.0:

@@ -18,15 +18,22 @@ for bidir in (True, False):
     b = lstm_layers(w, x, MaskNetConfig(hidden=256, bidirectional=bidir, backend="scan"))
     print("cudnn vs scan, bidirectional", bidir, "max |diff|", float(np.abs(a - b).max()))
 PY
-# PART=bench runs the checks and benchmarks, PART=train the training; unset runs both (over 10 minutes).
-if [ "${PART:-bench}" != train ]; then
+# PART=bench runs the checks and benchmarks, PART=train the training, PART=streaming the streaming chain alone
+# (bench_streaming: one stream, then batches of 1, 16, 64, 256); unset runs bench and train (over 10 minutes).
+PART=${PART:-all}
+if [ "$PART" = bench ] || [ "$PART" = all ]; then
 # Each writes benchmarks/results/<name>_gpu_h100.json's schema (commit, device, versions; `benchmarks.record`);
 # copy them into benchmarks/results/ and run `python -m benchmarks.tables` to update the READMEs.
 timeout 150 python -m benchmarks.bench_room --batch 256 --json "$OUT/room_gpu_h100.json" 2>&1 | grep -v warp | tail -20
 timeout 220 python -m benchmarks.bench_masker --json "$OUT/masker_gpu_h100.json" 2>&1 | tail -8
 timeout 220 python -m benchmarks.bench_core --repeats 10 --batch 256 --json "$OUT/core_gpu_h100.json" 2>&1 | tail -20
 fi
-if [ "${PART:-train}" != bench ]; then
+if [ "$PART" = streaming ]; then
+# benchmarks/results/streaming_gpu_h100.json's schema; on an H200 name the copy streaming_gpu_h200.json instead.
+timeout 540 python -m benchmarks.bench_streaming --repeats 3 --batch 1 16 64 256 \
+  --json "$OUT/streaming_gpu_h100.json" 2>&1 | tail -40
+fi
+if [ "$PART" = train ] || [ "$PART" = all ]; then
 python -m training.main --config small --workdir "$OUT/small" --time-limit "${TRAIN_SECONDS:-180}" \
   --set num_steps="${TRAIN_STEPS:-3000}" 2>&1 | tr '\r' '\n' | grep -v '^\[#' | tail -22
 rm -f "$OUT/small/checkpoint.msgpack"

@@ -1,6 +1,6 @@
 """Write the benchmark tables of the READMEs from the JSON results kept in `benchmarks/results/`.
 
-Over 350 lines because it holds one small renderer per benchmark table (seven), each beside its
+Over 350 lines because it holds one small renderer per benchmark table (eight), each beside its
 columns; the shared parts (markers, provenance line, ratio) come first.
 
     python -m benchmarks.tables            # rewrites the <!-- bench:NAME --> blocks of both READMEs
@@ -240,6 +240,78 @@ def realism(results: dict) -> str:
     return table(["row", "ideal", "lab", "lab / ideal", "first call, ideal", "first call, lab"], lines)
 
 
+STREAM_CHAINS = {  # `bench_streaming`'s chains: name -> label
+    "whole": "whole chain (causal masker, SSL, tracker, MVDR)", "masks": "supplied masks (no masker)",
+    "no-map": "supplied masks, SSL map off", "no-map-no-refresh": "supplied masks, SSL map and refresh off"}
+
+
+def share(part: float, whole: float) -> str:
+    return f"{seconds(part)} ({100.0 * part / whole:.0f}%)"
+
+
+def streaming(results: dict) -> str:
+    """The stream's real-time factor against the offline pass, the split of its cost, the batch (`bench_streaming`)."""
+    stream, parts = rows_of(results, "stream"), []
+    if stream:
+        first = stream[0]
+        parts.append(f"What: {first['audio_s']:.2f} s of 16-channel audio ({first['hops']} hops of 8 ms), "
+                     f"{results.get('scene', 'the bench scene')}; masker weights: "
+                     f"{results.get('masker_weights', 'not recorded')}. Real-time factor: wall time / audio time "
+                     "(target <= 0.25 on the 2-core CPU).")
+        lines = []
+        for r in stream:
+            rtf = f"{r['real_time_factor']:.3f}"
+            lines.append([STREAM_CHAINS.get(r["chain"], r["task"]), r["arm"], str(r["chunk_hops"]),
+                          seconds(r["ours_s"]), seconds(r["per_hop_s"]), f"**{rtf}**" if r["chain"] == "whole" else rtf,
+                          seconds(r.get("peer_s")), times(cost(r), bold=False) if r.get("peer_s") else "",
+                          compile_time(r.get("compile_s"))])
+        parts.append(table(["stream", "arm", "hops a call", "wall time", "per hop", "real-time factor",
+                            "offline pass", "streaming / offline", "first call"], lines))
+        per_hop = {(r["chain"], r["arm"], r["chunk_hops"]): r["per_hop_s"] for r in stream}
+        split = any(r["chain"] == "no-map-no-refresh" for r in stream)
+        lines = []
+        for (chain, arm_case, chunk), whole in per_hop.items():
+            supplied = per_hop.get(("masks", arm_case, chunk))
+            if chain != "whole" or supplied is None:
+                continue
+            line = [arm_case, str(chunk), seconds(whole), share(whole - supplied, whole)]
+            if split:
+                no_map, bare = per_hop.get(("no-map", arm_case, chunk)), per_hop.get(("no-map-no-refresh", arm_case,
+                                                                                         chunk))
+                line += ([share(supplied - no_map, whole), share(no_map - bare, whole), share(bare, whole)]
+                         if no_map is not None and bare is not None else ["-", "-", "-"])
+            else:
+                line.append(share(supplied, whole))
+            lines.append(line)
+        if lines:
+            header = ["arm", "hops a call", "whole chain, per hop", "masker (whole - supplied masks)"]
+            header += (["SSL map (supplied - map off)", "weight refresh (map off - both off)",
+                        "the rest (analysis, SCMs, tracker, filter, calls)"] if split else
+                       ["the rest (SSL, tracker, MVDR, calls)"])
+            parts.append(table(header, lines))
+    offline = rows_of(results, "offline")
+    if offline:
+        lines = [[r["task"], seconds(r["ours_s"]), compile_time(r.get("compile_s"))] for r in offline]
+        lines.append(["total", f"**{seconds(sum(r['ours_s'] for r in offline))}**", ""])
+        parts.append(table(["offline pass of the same recording (the peer)", "time", "first call"], lines))
+    batch = rows_of(results, "batch")
+    if batch:
+        def count(x: float) -> str:
+            return f"{x:,.0f}" if x >= 100 else f"{x:.3g}"
+
+        lines = [[str(r["streams"]), str(r["chunk_hops"]), seconds(r["ours_s"]),
+                  f"{r['ours_s'] / (r['streams'] * r['audio_s']):.3g}", f"**{count(r['real_time_streams'])}**",
+                  times(speedup(r), bold=False),
+                  "" if r.get("unbatched_s") is None else times(r["unbatched_s"] / r["ours_s"], bold=False),
+                  compile_time(r.get("compile_s"))] for r in batch]
+        parts.append(f"What: {batch[0]['measured']}; `jax.vmap` of `streaming.process` (its conds run both "
+                     "branches every frame).\n\n"
+                     + table(["streams (vmapped)", "hops a call", "wall time", "per-stream real-time factor",
+                              "real-time streams sustained", "throughput vs batch 1",
+                              "throughput vs one stream unvmapped", "first call"], lines))
+    return "\n\n".join(parts)
+
+
 def summary(loaded: dict[str, dict]) -> str:
     """README.md's headline rows, one per benchmark, each with its own commit and device."""
     picks = [  # (file, predicate, what)
@@ -276,8 +348,12 @@ class Block:
     render: Callable
     to_measure: tuple[tuple[str, str], ...] = field(default=())  # (what, command): figures with no JSON yet
     where: str = "the GPU"  # where `to_measure` is to be run
+    pending: bool = False  # no results file kept yet: the block says so and lists `to_measure` (set False with it)
 
 
+STREAMING_CPU = "python -m benchmarks.bench_streaming --split --json benchmarks/results/streaming_cpu.json"
+STREAMING_GPU = ("python -m benchmarks.bench_streaming --repeats 3 --batch 1 16 64 256 "
+                 "--json benchmarks/results/streaming_gpu_h100.json")
 GPU_CORE = "python -m benchmarks.bench_core --repeats 10 --batch 256 --json benchmarks/results/core_gpu_h100.json"
 BLOCKS = {
     "core-cpu": Block(BENCH_README, ("core_cpu.json",), core),
@@ -308,6 +384,12 @@ BLOCKS = {
     "vision-cpu": Block(BENCH_README, ("vision_cpu.json",), vision),
     "pose-cpu": Block(BENCH_README, ("pose_cpu.json",), pose),
     "realism-cpu": Block(BENCH_README, ("realism_cpu.json",), realism),
+    "streaming-cpu": Block(BENCH_README, ("streaming_cpu.json",), streaming, (
+        ("the stream's real-time factor (16 channels, 8 and 32 hops a call, arm still and moving), the split of its "
+         "cost and the offline pass", STREAMING_CPU),), where="this CPU", pending=True),
+    "streaming-gpu": Block(BENCH_README, ("streaming_gpu_h100.json",), streaming, (
+        ("one stream on the GPU and real-time streams per GPU for batches of 1, 16, 64 and 256 (`PART=streaming "
+         "bash benchmarks/gpu_run.sh`)", STREAMING_GPU),), pending=True),
     "summary": Block(README, ("arm_cpu.json", "core_cpu.json", "room_cpu.json", "room_gpu_h100.json",
                               "masker_gpu_h100.json", "pose_cpu.json"), summary),
 }

@@ -25,9 +25,15 @@ def test_readme_tables_are_generated_from_their_json():
 
 
 def test_every_block_has_its_results_file():
+    """Except a block marked `pending` (not yet measured), which must say how to measure it and be unmarked once
+    its file is kept."""
     missing = [f"{name}: {f}" for name, spec in T.BLOCKS.items() for f in spec.files
-               if not (T.RESULTS / f).is_file()]
+               if not spec.pending and not (T.RESULTS / f).is_file()]
     assert missing == []
+    kept = [name for name, spec in T.BLOCKS.items() if spec.pending and any((T.RESULTS / f).is_file()
+                                                                             for f in spec.files)]
+    assert kept == [], "results kept for blocks still marked pending: set pending=False in benchmarks/tables.py"
+    assert all(spec.to_measure for spec in T.BLOCKS.values() if spec.pending)
 
 
 def test_renderer_on_a_tiny_json(tmp_path):

@@ -243,3 +243,17 @@ def test_bad_input_names_what_came_and_what_was_expected(arm, signals):
         S.StreamConfig(masker=MASK_NET_CONFIGS["small"])
     with pytest.raises(ValueError, match="`localiser` must be one of"):
         S.StreamConfig(localiser="music")
+
+
+def test_band_steering_is_the_far_field_steering(arm):
+    """Kills: a wrong bin offset, block size or phase step in the factored exponentials."""
+    from armear_jax.grids import icosphere
+
+    mics = mic_positions(arm, _q())[:8]
+    directions = icosphere(2)
+    expected = srp_weights(mics, directions).steering  # [256, 8, 162] on bins 1..256
+    got = S.band_steering(mics, directions, 1, 257)
+    # unit phasors; float32 phases up to 2π 8 kHz x 1.4 ms ~ 70 rad: rounding ~1e-5 rad
+    np.testing.assert_allclose(got, expected, atol=5e-5)
+    part = S.band_steering(mics, directions, 40, 77)  # a band that is not a whole number of blocks
+    np.testing.assert_allclose(part, expected[39:76], atol=5e-5)

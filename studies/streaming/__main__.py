@@ -22,6 +22,8 @@ def main() -> None:
     parser.add_argument("--masks", nargs="+", choices=("oracle", "dnn"), default=["oracle", "dnn"])
     parser.add_argument("--out", type=Path, default=None, help="default studies/streaming/results/quick-REALISM")
     parser.add_argument("--limit", type=int, default=None, help="only the first N mixtures (ssl) or groups")
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="keep the moving-arm renders here and reuse them (they do not depend on the masks)")
     parser.add_argument("--summary-only", action="store_true", help="write the summary of what has run")
     args = parser.parse_args()
     out = args.out or folders.results_dir(Path(__file__).parent, "quick", args.realism)
@@ -33,7 +35,7 @@ def main() -> None:
         if "enhancement" in parts:
             enhancement_part(out, args.realism, limit=args.limit, masks=tuple(args.masks))
         if "moving" in parts:
-            moving_part(out, args.realism, masks=tuple(args.masks))
+            moving_part(out, args.realism, masks=tuple(args.masks), cache=args.cache)
     print(summarise(out))
 
 

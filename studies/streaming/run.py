@@ -248,8 +248,28 @@ def enhancement_part(out: Path, realism: str = "lab", limit: int | None = None, 
     return store.path
 
 
-def _moving_scene(speech_doa: float, noise_doa: float, kind: str, preset):
-    """(rendered, hop joints [H, 7], move start and end s, truth) of one moving-arm scene."""
+def _moving_scene(speech_doa: float, noise_doa: float, kind: str, preset, cache: Path | None = None):
+    """(speech, noise ``[C, N]``, N, hop joints ``[H, 7]``, (move start, end) s) of one moving-arm scene; with
+    `cache`, the render is kept there (``.npz``, written atomically) and read back on the next run."""
+    import dataclasses
+    import hashlib
+
+    tag = json.dumps([speech_doa, noise_doa, kind, MOVING, dataclasses.asdict(preset)], sort_keys=True, default=str)
+    path = None if cache is None else Path(cache) / f"moving-{hashlib.sha256(tag.encode()).hexdigest()[:16]}.npz"
+    if path is not None and path.exists():
+        saved = np.load(path)
+        return (saved["speech"], saved["noise"], int(saved["n"]), saved["joints"],
+                (float(saved["move"][0]), float(saved["move"][1])))
+    result = _render_moving_scene(speech_doa, noise_doa, kind, preset)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, speech=result[0], noise=result[1], n=result[2], joints=result[3], move=np.asarray(result[4]))
+        tmp.replace(path)
+    return result
+
+
+def _render_moving_scene(speech_doa: float, noise_doa: float, kind: str, preset):
     from armear_jax.arm.poses import named_pose
     from armear_jax.arm.safety import plan_trajectory
     from armear_jax.room.moving import hop_joints, render_moving
@@ -266,10 +286,11 @@ def _moving_scene(speech_doa: float, noise_doa: float, kind: str, preset):
                              block_seconds=MOVING["block_seconds"], realism=preset)
     n = rendered.mixture.shape[-1] // HOP * HOP
     joints = hop_joints(times, waypoints, n, start_s=MOVING["start_s"])
-    return rendered, n, joints, (MOVING["start_s"], MOVING["start_s"] + float(times[-1]))
+    return (rendered.speech[:, :n], rendered.noise[:, :n], n, joints,
+            (MOVING["start_s"], MOVING["start_s"] + float(times[-1])))
 
 
-def moving_part(out: Path, realism: str = "lab", masks=("oracle", "dnn")) -> Path:
+def moving_part(out: Path, realism: str = "lab", masks=("oracle", "dnn"), cache: Path | None = None) -> Path:
     """The arm turning towards the talker: FK-aware streaming SSL against one that keeps the start geometry."""
     from armear_jax.arm.kinematics import build_arm
     from studies.folders import claim
@@ -286,9 +307,8 @@ def moving_part(out: Path, realism: str = "lab", masks=("oracle", "dnn")) -> Pat
         if all(store.done(*k) for k in keys):
             continue
         tick = time.perf_counter()
-        rendered, n, joints, (t0, t1) = _moving_scene(speech_doa, noise_doa, kind, preset)
+        x, b, n, joints, (t0, t1) = _moving_scene(speech_doa, noise_doa, kind, preset, cache)
         print(f"moving [{number + 1}/{len(MOVING_SCENES)}] rendered in {time.perf_counter() - tick:.0f} s", flush=True)
-        x, b = rendered.speech[:, :n], rendered.noise[:, :n]
         hops = np.arange(1, n // HOP + 1) * HOP / RATE
         rows = []
         for m in kinds:
