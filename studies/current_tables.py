@@ -25,7 +25,9 @@ CURRENT = {  # study -> its results folder (relative to studies/<study>/)
     "enhancement": "results/wer-lab",  # the stratified WER grid (its first 12 of 24 groups, each noise type twice)
     "min_wer": "results/quick-lab",
     "overall": "results/quick-lab",
+    "streaming": "results/quick-lab",  # three tables: ssl.csv, enhancement.csv, moving.csv
 }
+RESULTS = {"streaming": "ssl.csv"}  # the file that says a folder has results (default results.csv)
 
 
 def _summarise(study: str, folder: Path) -> str:
@@ -35,6 +37,10 @@ def _summarise(study: str, folder: Path) -> str:
         from studies.enhancement.summary import summarise
     elif study == "min_wer":
         from studies.min_wer.summary import summarise
+    elif study == "streaming":
+        from studies.streaming.summary import summarise
+
+        return summarise(folder)
     else:
         from studies.overall.summary import summarise
     return summarise(folder / "results.csv", folder)
@@ -45,7 +51,7 @@ def block(study: str) -> str | None:
     from studies.provenance import staleness
 
     folder = HERE / study / CURRENT[study]
-    if not (folder / "results.csv").is_file():
+    if not (folder / RESULTS.get(study, "results.csv")).is_file():
         return None
     record = {}
     if (folder / "provenance.json").is_file():
