@@ -110,7 +110,9 @@ class StreamConfig:
       refine_deg, refine_num: the coarse grid's peak is refined on a ``refine_num²`` local grid ±`refine_deg`
         around it (`localisation.local_grid`; ``refine_num <= 1``: no refinement).
       beamformer: a name in `beamforming.BEAMFORMERS`; reference: its 0-based reference mic (15 = mic 16).
-      beam_alpha: the floor of the beamformer SCMs' rate (memory ``1 / beam_alpha`` frames; 0.005 is 0.64 s).
+      beam_alpha: the floor of the beamformer SCMs' rate (memory ``1 / beam_alpha`` frames; 0.002 is 500 frames,
+        4 s: on the enhancement quick grid 0.005, 1.6 s, lost about 2 dB of SI-SDR against the whole-utterance
+        SCMs with oracle masks).
       refresh: K, the frames between weight refreshes.
       level_seconds: memory of the running level the masker's input is scaled by.
       tracker: `TrackerConfig`.
@@ -128,7 +130,7 @@ class StreamConfig:
     refine_num: int = 5
     beamformer: str = "mvdr"
     reference: int = REFERENCE_MIC
-    beam_alpha: float = 0.005
+    beam_alpha: float = 0.002
     refresh: int = 16
     level_seconds: float = 3.0
     tracker: TrackerConfig = TrackerConfig()

@@ -22,15 +22,15 @@ class TrackerConfig:
     the SSL channels (level-free, in [0, 1]), smoothed at `activity_rate`. A talker starts when the smoothed
     activity rises above `start` and stops after `hold_frames` frames below `stop`. The tracked azimuth is the
     circular median (`localisation.median_azimuth`, the offline SSL's statistic) of the last `window` map peaks
-    made while a talker was active, each weighted by its frame's activity: robust to the scattered peaks of
-    noise-dominated frames, as a running mean is not. A start empties the window.
+    made while a talker was active (the peaks of silences do not enter), each weighted by its frame's activity:
+    robust to the scattered peaks of noise-dominated frames, as a running mean is not. A start empties the window.
     """
 
     activity_rate: float = 0.1
     start: float = 0.4
     stop: float = 0.25
     hold_frames: int = 40
-    window: int = 24  # map peaks (24 x 8 frames: 1.5 s at the defaults)
+    window: int = 24  # active map peaks (24 x 8 frames: 1.5 s of speech at the defaults)
 
     def __post_init__(self):
         if not 0.0 < self.activity_rate <= 1.0:
@@ -53,7 +53,7 @@ class TrackerState(NamedTuple):
     peak: jax.Array  # the last map's peak value
     history: jax.Array  # [W] rad, the last W map peaks (a ring)
     weights: jax.Array  # [W] their activities (0: not made while a talker was active)
-    maps: jax.Array  # int32, maps made (the ring's write position)
+    maps: jax.Array  # int32, peaks kept (the ring's write position)
     tracked: jax.Array  # rad, the tracked azimuth
 
 
@@ -73,11 +73,12 @@ def track(tracker: TrackerConfig, state: TrackerState, activity, mapped, peak_az
     active = (state.active | started) & ~stopped
     peak_azimuth = jnp.where(mapped, peak_azimuth, state.peak_azimuth)
     weights = jnp.where(started, jnp.zeros_like(state.weights), state.weights)
+    kept = mapped & active  # only peaks made while a talker speaks enter the window
     slot = state.maps % tracker.window
-    history = jnp.where(mapped, state.history.at[slot].set(peak_azimuth), state.history)
-    weights = jnp.where(mapped, weights.at[slot].set(jnp.where(active, activity, 0.0)), weights)
+    history = jnp.where(kept, state.history.at[slot].set(peak_azimuth), state.history)
+    weights = jnp.where(kept, weights.at[slot].set(activity), weights)
     tracked = jnp.where(jnp.any(weights > 0), median_azimuth(history, weights), state.tracked)
     new = TrackerState(smoothed, active, jnp.where(active, quiet, 0).astype(jnp.int32), peak_azimuth,
                        jnp.where(mapped, peak, state.peak), history, weights,
-                       state.maps + mapped.astype(jnp.int32), tracked)
+                       state.maps + kept.astype(jnp.int32), tracked)
     return new, started, stopped

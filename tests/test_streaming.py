@@ -148,7 +148,7 @@ def test_enhanced_hops_apply_the_refreshed_weights(arm, signals):
 
 def _track_loop(tracker, activity, peaks):
     """The tracker as a plain loop (one map per frame), its median by brute force over the window."""
-    smoothed, active, quiet, tracked = 0.0, False, 0, 0.0
+    smoothed, active, quiet, tracked, kept = 0.0, False, 0, 0.0, 0
     history, weights = np.zeros(tracker.window), np.zeros(tracker.window)
     rows = []
     for k, (a, theta) in enumerate(zip(activity, peaks)):
@@ -160,7 +160,9 @@ def _track_loop(tracker, activity, peaks):
         quiet = quiet if active else 0
         if started:
             weights[:] = 0.0
-        history[k % tracker.window], weights[k % tracker.window] = theta, (a if active else 0.0)
+        if active:
+            history[kept % tracker.window], weights[kept % tracker.window] = theta, a
+            kept += 1
         if weights.max() > 0:
             def cost(c):
                 return sum(w * abs((h - c + np.pi) % (2 * np.pi) - np.pi) for h, w in zip(history, weights))
@@ -170,8 +172,8 @@ def _track_loop(tracker, activity, peaks):
 
 
 def test_tracker_matches_a_plain_loop():
-    """Kills: the hysteresis thresholds or hold swapped, the window not emptied at a start, inactive peaks counted,
-    a mean instead of the median (the outliers below would pull it)."""
+    """Kills: the hysteresis thresholds or hold swapped, the window not emptied at a start, the peaks of silences
+    kept, a mean instead of the median (the outliers below would pull it)."""
     tracker = S.TrackerConfig(hold_frames=5, window=12)
     activity = np.concatenate([np.full(20, 0.05), np.full(40, 0.9), np.full(30, 0.05), np.full(30, 0.8)])
     peaks = np.deg2rad(np.concatenate([np.full(60, 100.0), np.full(30, 10.0), np.full(30, 200.0)]))

@@ -27,7 +27,8 @@ import numpy as np
 
 HOP, RATE = 128, 16000
 SSL_FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "truth_deg", "tracked_deg", "tracked_error_deg",
-              "median_deg", "median_error_deg", "active_frames", "starts", "first_start_s", "seconds_run"]
+              "median_deg", "median_error_deg", "offline_causal_deg", "offline_causal_error_deg", "active_frames",
+              "starts", "first_start_s", "seconds_run"]
 ENH_FIELDS = ["speech_doa", "segment", "noise_doa", "noise", "snr_db", "device", "masks", "stream_si_sdr_db",
               "offline_si_sdr_db", "input_si_sdr_db", "seconds", "seconds_run"]
 MOVING_FIELDS = ["speech_doa", "noise_doa", "noise", "snr_db", "masks", "geometry", "truth_deg", "tracked_deg",
@@ -121,6 +122,31 @@ def _active_median(out, k: int) -> float:
                                            jnp.asarray(active, jnp.float32)))) % 360
 
 
+class _OfflineCausal:
+    """The offline whitened SRP-PHAT (icosphere(4), median over frames, as `studies.ssl`) with the causal masker's
+    masks of the whole recording: the DNN rows' offline twin with the stream's own masker."""
+
+    def __init__(self, mics):
+        import functools
+
+        import jax
+
+        from armear_jax.mask_net import load_mask_net, predict_masks
+
+        config, self.variables = load_mask_net(causal_weights(), backend="scan")
+        self.predict = jax.jit(functools.partial(predict_masks, config))
+        self.mics = mics
+
+    def __call__(self, audio: np.ndarray) -> float:
+        import jax.numpy as jnp
+
+        import armear_jax as aj
+        from armear_jax.pipeline import localise
+
+        spectrum = aj.stft(jnp.asarray(audio[:8], jnp.float32))
+        return localise(spectrum, self.predict(self.variables, spectrum), jnp.asarray(self.mics)).azimuth_deg
+
+
 def ssl_part(out: Path, realism: str = "lab", batch: int = 8, limit: int | None = None,
              masks=("oracle", "dnn")) -> Path:
     """The SSL quick grid streamed; rows pair with the SSL study's quick grid under the same preset."""
@@ -133,6 +159,7 @@ def ssl_part(out: Path, realism: str = "lab", batch: int = 8, limit: int | None 
     store = ResultStore(out / "ssl.csv", SSL_FIELDS, key_size=5)
     images = Images(realism=preset)
     streamer = Streamer(images.model)
+    offline_causal = _OfflineCausal(images.mics[:8]) if "dnn" in streamer.configs else None
     rank = {c: i for i, c in enumerate(cases("quick"))}
     kinds = [m for m in masks if m in streamer.configs]
     todo = [(c, m) for c in list(cases("quick"))[:limit] for m in kinds if not store.done(*c, m)]
@@ -157,11 +184,14 @@ def ssl_part(out: Path, realism: str = "lab", batch: int = 8, limit: int | None 
             each = (time.perf_counter() - tick) / len(part)
             rows = []
             for i, (s, d, noise_kind, snr) in enumerate(part):
+                offline = offline_causal(x[i] + b[i]) if kind == "dnn" else None
                 starts = np.flatnonzero(result.started[i])
                 tracked, median = float(result.tracked_deg[i, -1]), _active_median(result, i)
                 rows.append(dict(speech_doa=s, noise_doa=d, noise=noise_kind, snr_db=snr, masks=kind, truth_deg=s % 360,
                                  tracked_deg=tracked, tracked_error_deg=_error(tracked, s),
                                  median_deg=median, median_error_deg=_error(median, s) if np.isfinite(median) else "",
+                                 offline_causal_deg="" if offline is None else offline,
+                                 offline_causal_error_deg="" if offline is None else _error(offline, s),
                                  active_frames=int(result.active[i].sum()), starts=len(starts),
                                  first_start_s=(starts[0] + 1) * HOP / RATE if len(starts) else "", seconds_run=each))
             store.add_many(rows)
