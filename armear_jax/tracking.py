@@ -22,15 +22,17 @@ class TrackerConfig:
     the SSL channels (level-free, in [0, 1]), smoothed at `activity_rate`. A talker starts when the smoothed
     activity rises above `start` and stops after `hold_frames` frames below `stop`. The tracked azimuth is the
     circular median (`localisation.median_azimuth`, the offline SSL's statistic) of the last `window` map peaks
-    made while a talker was active (the peaks of silences do not enter), each weighted by its frame's activity:
-    robust to the scattered peaks of noise-dominated frames, as a running mean is not. A start empties the window.
+    made while a talker was active (the peaks of silences do not enter): robust to the scattered peaks of
+    noise-dominated frames, as a running mean is not. A start empties the window. The window is the paper's SSL
+    segment (3 s of speech at the defaults) and the peaks count equally, as in the offline median: a 1.5 s window,
+    and one weighted by activity, did worse on the SSL quick grid.
     """
 
     activity_rate: float = 0.1
     start: float = 0.4
     stop: float = 0.25
     hold_frames: int = 40
-    window: int = 24  # active map peaks (24 x 8 frames: 1.5 s of speech at the defaults)
+    window: int = 48  # active map peaks (48 x 8 frames: 3 s of speech at the defaults)
 
     def __post_init__(self):
         if not 0.0 < self.activity_rate <= 1.0:
@@ -52,7 +54,7 @@ class TrackerState(NamedTuple):
     peak_azimuth: jax.Array  # rad, the last map's peak direction
     peak: jax.Array  # the last map's peak value
     history: jax.Array  # [W] rad, the last W map peaks (a ring)
-    weights: jax.Array  # [W] their activities (0: not made while a talker was active)
+    weights: jax.Array  # [W] 1 for a kept peak, 0 for an empty slot
     maps: jax.Array  # int32, peaks kept (the ring's write position)
     tracked: jax.Array  # rad, the tracked azimuth
 
@@ -76,7 +78,7 @@ def track(tracker: TrackerConfig, state: TrackerState, activity, mapped, peak_az
     kept = mapped & active  # only peaks made while a talker speaks enter the window
     slot = state.maps % tracker.window
     history = jnp.where(kept, state.history.at[slot].set(peak_azimuth), state.history)
-    weights = jnp.where(kept, weights.at[slot].set(activity), weights)
+    weights = jnp.where(kept, weights.at[slot].set(1.0), weights)
     tracked = jnp.where(jnp.any(weights > 0), median_azimuth(history, weights), state.tracked)
     new = TrackerState(smoothed, active, jnp.where(active, quiet, 0).astype(jnp.int32), peak_azimuth,
                        jnp.where(mapped, peak, state.peak), history, weights,

@@ -161,7 +161,7 @@ def _track_loop(tracker, activity, peaks):
         if started:
             weights[:] = 0.0
         if active:
-            history[kept % tracker.window], weights[kept % tracker.window] = theta, a
+            history[kept % tracker.window], weights[kept % tracker.window] = theta, 1.0
             kept += 1
         if weights.max() > 0:
             def cost(c):
