@@ -23,9 +23,10 @@ class TrackerConfig:
     activity rises above `start` and stops after `hold_frames` frames below `stop`. The tracked azimuth is the
     circular median (`localisation.median_azimuth`, the offline SSL's statistic) of the last `window` map peaks
     made while a talker was active (the peaks of silences do not enter): robust to the scattered peaks of
-    noise-dominated frames, as a running mean is not. A start empties the window. The window is the paper's SSL
-    segment (3 s of speech at the defaults) and the peaks count equally, as in the offline median: a 1.5 s window,
-    and one weighted by activity, did worse on the SSL quick grid.
+    noise-dominated frames, as a running mean is not. The window is the paper's SSL segment (3 s of speech at the
+    defaults) and the peaks count equally, as in the offline median: a 1.5 s window, one weighted by activity, and
+    one emptied at each start (a pause of `hold_frames` within a sentence emptied it) did worse on the SSL quick
+    grid. A new talker takes over the median once half the window is theirs.
     """
 
     activity_rate: float = 0.1
@@ -67,14 +68,15 @@ def tracker_init(tracker: TrackerConfig) -> TrackerState:
 
 
 def track(tracker: TrackerConfig, state: TrackerState, activity, mapped, peak_azimuth, peak):
-    """Activity hysteresis every frame; a frame with a new map (`mapped`) adds its peak to the window."""
+    """Activity hysteresis every frame; a frame with a new map (`mapped`) while a talker is active adds its peak to
+    the window."""
     smoothed = (1.0 - tracker.activity_rate) * state.activity + tracker.activity_rate * activity
     started = ~state.active & (smoothed > tracker.start)
     quiet = jnp.where(state.active & (smoothed < tracker.stop), state.quiet + 1, 0)
     stopped = state.active & (quiet >= tracker.hold_frames)
     active = (state.active | started) & ~stopped
     peak_azimuth = jnp.where(mapped, peak_azimuth, state.peak_azimuth)
-    weights = jnp.where(started, jnp.zeros_like(state.weights), state.weights)
+    weights = state.weights
     kept = mapped & active  # only peaks made while a talker speaks enter the window
     slot = state.maps % tracker.window
     history = jnp.where(kept, state.history.at[slot].set(peak_azimuth), state.history)

@@ -158,8 +158,6 @@ def _track_loop(tracker, activity, peaks):
         stopped = active and quiet >= tracker.hold_frames
         active = (active or started) and not stopped
         quiet = quiet if active else 0
-        if started:
-            weights[:] = 0.0
         if active:
             history[kept % tracker.window], weights[kept % tracker.window] = theta, 1.0
             kept += 1
@@ -172,8 +170,8 @@ def _track_loop(tracker, activity, peaks):
 
 
 def test_tracker_matches_a_plain_loop():
-    """Kills: the hysteresis thresholds or hold swapped, the window not emptied at a start, the peaks of silences
-    kept, a mean instead of the median (the outliers below would pull it)."""
+    """Kills: the hysteresis thresholds or hold swapped, the peaks of silences kept, a mean instead of the median
+    (the outliers below would pull it), the window not rolling over to a new talker."""
     tracker = S.TrackerConfig(hold_frames=5, window=12)
     activity = np.concatenate([np.full(20, 0.05), np.full(40, 0.9), np.full(30, 0.05), np.full(30, 0.8)])
     peaks = np.deg2rad(np.concatenate([np.full(60, 100.0), np.full(30, 10.0), np.full(30, 200.0)]))
