@@ -16,7 +16,7 @@ call's output fetched to the host as `armear listen` does; one warm-up call per 
 included, is the "compile" column). Real-time factor = wall time / audio seconds, the median of `--repeats`
 passes. Rows:
 
-- the whole chain (causal masker on all 16 channels, online SCMs and the map on A+B every 4 frames on icosphere(2)
+- the whole chain (causal masker on all 16 channels, online SCMs and the map on A+B every 8 frames on icosphere(2)
   plus a 5 x 5 local grid, tracker, recursive masked SCMs and the MVDR weights every 16 frames), arm still
   (joints [7]) and arm moving (joint 1 turning 90 deg over the recording, a new q every hop);
 - the same with caller-supplied masks (random; `StreamConfig(masker=None)`): the masker's share is the difference;
@@ -28,7 +28,7 @@ masker pass (`mask_net.predict_masks`, same config and weights), `pipeline.local
 icosphere(4), 2,562 directions, every frame, the 8 SSL channels) and `pipeline.enhance` (MVDR, full-utterance
 SCMs, iSTFT) with those masks. The work differs both ways: the stream recomputes its steering at every map (the
 array may move), refreshes the weights every 16 frames and runs the masker one frame at a time, where the offline
-pass does each once; but the offline map is on 2,562 directions every frame, the stream's on 187 every 4th. So
+pass does each once; but the offline map is on 2,562 directions every frame, the stream's on 187 every 8th. So
 "streaming / offline" (a cost: above 1, the stream costs more) is no like-for-like speed ratio; the target is the
 real-time factor (<= 0.25 on this 2-core CPU).
 
