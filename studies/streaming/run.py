@@ -1,5 +1,7 @@
 """Streaming against offline, and the moving array (issue 27).
 
+Over 350 lines because it holds the study's three parts, each its own resumable loop over its grid.
+
 Three parts, each a resumable CSV in the results folder:
 
 - ``ssl``: the SSL study's quick grid (`studies.ssl.run`: the same images, mixing and recording keys, so its rows
