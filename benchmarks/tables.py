@@ -386,7 +386,7 @@ BLOCKS = {
     "realism-cpu": Block(BENCH_README, ("realism_cpu.json",), realism),
     "streaming-cpu": Block(BENCH_README, ("streaming_cpu.json",), streaming, (
         ("the stream's real-time factor (16 channels, 8 and 32 hops a call, arm still and moving), the split of its "
-         "cost and the offline pass", STREAMING_CPU),), where="this CPU", pending=True),
+         "cost and the offline pass", STREAMING_CPU),), where="this CPU"),
     "streaming-gpu": Block(BENCH_README, ("streaming_gpu_h100.json",), streaming, (
         ("one stream on the GPU and real-time streams per GPU for batches of 1, 16, 64 and 256 (`PART=streaming "
          "bash benchmarks/gpu_run.sh`)", STREAMING_GPU),), pending=True),

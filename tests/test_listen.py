@@ -192,6 +192,7 @@ def test_ctrl_c_stops_the_live_stream_and_still_writes(files, file_run, signal_1
     sd = FakeSoundDevice(source, samplerate=RATE, speedup=10.0)  # faster than the stream: it is behind at the stop
     monkeypatch.setitem(sys.modules, "sounddevice", sd)
     out = files / "interrupted"
+    before = signal.getsignal(signal.SIGINT)  # the default, or SIG_IGN under a shell that started us in background
     assert _listen(*_live_args(files, out)) == 0
     live, live_enhanced, _, summary = _read(out)
     # everything that came before the stop is processed, however far behind the stream was
@@ -199,7 +200,7 @@ def test_ctrl_c_stops_the_live_stream_and_still_writes(files, file_run, signal_1
     assert len(live) == summary["frames"] == 64 and live == frames[:64]
     assert live_enhanced.shape == (8192,)
     np.testing.assert_allclose(live_enhanced[:8192 - 384], enhanced[:8192 - 384], atol=1e-6)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is given back
+    assert signal.getsignal(signal.SIGINT) == before  # the handler is given back
 
 
 def test_48k_capture_is_resampled_seamlessly_across_chunks():
