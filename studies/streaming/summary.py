@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armear_jax._blocks import write_atomic
 from studies import provenance
 from studies.enhancement.summary import save_figure
 from studies.stats import bootstrap_mean, format_interval, scale, wilson
@@ -177,7 +178,5 @@ def summarise(out, allow_stale: bool = False) -> str:
             parts.append(f"![tracker error]({plot.name})")
     text = "\n\n".join(p for p in parts if p) + "\n"
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.md.tmp"
-    tmp.write_text(text)
-    tmp.replace(out / "summary.md")
+    write_atomic(out / "summary.md", text)
     return text
