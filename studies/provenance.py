@@ -28,6 +28,7 @@ STUDY_RUNS: dict[str, str] = {
     "min_wer": "studies/min_wer/run.py",
     "overall": "studies/overall/run.py",
     "pose_optimisation": "studies/pose_optimisation/run.py",
+    "pose_heldout": "studies/pose_optimisation/heldout.py",
     "reference_selection": "studies/reference_selection/run.py",
     "streaming": "studies/streaming/run.py",
 }

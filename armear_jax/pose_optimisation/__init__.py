@@ -5,6 +5,8 @@ source → a score in dB → safe multi-start Adam over the poses. One module pe
 
 - `scene`: `PoseScene`, what a pose is scored against (room, sources, their spectra and the floors), built by
   `pose_scene` from a `room.Scene`.
+- `expected`: `expected_sdr`, the default objective: the oracle-mask MVDR's expected SDR with the renderer's
+  images and tail and the STFT window's partial coherence of late paths, in closed form (`expected_scms`).
 - `proxies`: the two fast proxies from model SCMs, `score_pose` / `score_poses` / `proxy_of_positions`:
   ``"sinr"``, the speech-weighted narrow-band MVDR output SINR (rank-1 speech, a K x K solve per bin), and
   ``"sdr"``, the distortion-aware broadband SDR with the late reverberant speech modelled (a C x C solve).
@@ -15,7 +17,13 @@ source → a score in dB → safe multi-start Adam over the poses. One module pe
 """
 
 from armear_jax.beamforming import predicted_distortion as predicted_distortion
+from armear_jax.pose_optimisation.expected import (
+    expected_scms as expected_scms,
+    expected_sdr as expected_sdr,
+    window_coherence as window_coherence,
+)
 from armear_jax.pose_optimisation.optimiser import (
+    EXPECTED_CONFIG as EXPECTED_CONFIG,
     OPTIMISER_OBJECTIVES as OPTIMISER_OBJECTIVES,
     OptimiseConfig as OptimiseConfig,
     OptimisedPose as OptimisedPose,
@@ -34,9 +42,12 @@ from armear_jax.pose_optimisation.rendered import (
     rendered_si_sdr_of_positions as rendered_si_sdr_of_positions,
 )
 from armear_jax.pose_optimisation.scene import (
+    EXPECTED_BINS as EXPECTED_BINS,
+    EXPECTED_ORDER as EXPECTED_ORDER,
     SCORE_FREQUENCIES as SCORE_FREQUENCIES,
     PoseScene as PoseScene,
     pose_scene as pose_scene,
+    tail_power as tail_power,
 )
 
 # Private, kept importable from the package only because benchmarks/bench_pose.py times `O._penalty`; once it
@@ -46,4 +57,5 @@ from armear_jax.pose_optimisation.optimiser import _penalty as _penalty
 __all__ = ["PoseScene", "pose_scene", "score_pose", "score_poses", "RenderedObjective", "rendered_objective",
            "rendered_si_sdr", "rendered_si_sdr_of_positions", "proxy_of_positions", "predicted_distortion",
            "OBJECTIVES", "OPTIMISER_OBJECTIVES", "OptimiseConfig", "OptimisedPose", "optimise_pose",
-           "SCORE_FREQUENCIES"]
+           "SCORE_FREQUENCIES", "EXPECTED_BINS", "EXPECTED_ORDER", "EXPECTED_CONFIG", "expected_scms",
+           "expected_sdr", "window_coherence", "tail_power"]

@@ -25,7 +25,7 @@ from armear_jax.pose_optimisation.proxies import OBJECTIVES, score_pose
 from armear_jax.pose_optimisation.rendered import RenderedObjective, rendered_si_sdr
 from armear_jax.pose_optimisation.scene import PoseScene
 
-__all__ = ["OPTIMISER_OBJECTIVES", "OptimiseConfig", "OptimisedPose", "optimise_pose"]
+__all__ = ["OPTIMISER_OBJECTIVES", "OptimiseConfig", "EXPECTED_CONFIG", "OptimisedPose", "optimise_pose"]
 
 OPTIMISER_OBJECTIVES = (*OBJECTIVES, "rendered")
 
@@ -57,6 +57,10 @@ class OptimiseConfig:
     def __post_init__(self):
         if self.objective not in OPTIMISER_OBJECTIVES:
             raise ValueError(f"`objective` must be one of {OPTIMISER_OBJECTIVES}; got {self.objective!r}.")
+
+
+EXPECTED_CONFIG = OptimiseConfig(starts=8, steps=60, learning_rate=0.05, objective="expected")
+"""The expected-SDR search: about 20x the cost of a proxy step, so fewer starts and steps (60 s on a 2-core CPU)."""
 
 
 class OptimisedPose(NamedTuple):

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 from armear_jax.arm.kinematics import ArmModel, forward_kinematics
 from armear_jax.beamforming import predicted_distortion
 from armear_jax.numerics import safe_norm, solve_hermitian_pd
+from armear_jax.pose_optimisation.expected import expected_sdr
 from armear_jax.pose_optimisation.scene import PoseScene
 from armear_jax.room.propagation import transfer_function
 from armear_jax.room.scenes import arm_scatterers
@@ -108,7 +109,7 @@ def score_pose(arm: ArmModel, q: jax.Array, scene: PoseScene, scattering: bool =
     return proxy_of_positions(frames.mic_positions, scene, objective, **patterns)
 
 
-OBJECTIVES = ("sinr", "sdr")
+OBJECTIVES = ("sinr", "sdr", "expected")
 
 
 def proxy_of_positions(mics: jax.Array, scene: PoseScene, objective: str = "sinr", **patterns) -> jax.Array:
@@ -120,6 +121,8 @@ def proxy_of_positions(mics: jax.Array, scene: PoseScene, objective: str = "sinr
     if objective == "sdr":
         target, distortion, noise = predicted_distortion(*_model_scms(scene, mics, **patterns), scene.reference)
         return 10.0 * jnp.log10(jnp.sum(target) / (jnp.sum(distortion + noise) + 1e-12 * jnp.sum(target)))
+    if objective == "expected":
+        return expected_sdr(scene, mics, patterns.get("scattering"))
     raise ValueError(f"`objective` must be one of {OBJECTIVES}; got {objective!r}.")
 
 

@@ -23,9 +23,11 @@ from armear_jax.room.scenes import arm_scatterers
 from armear_jax.room.shoebox import Room
 from armear_jax.stft import SAMPLE_RATE
 
-__all__ = ["PoseScene", "pose_scene", "SCORE_FREQUENCIES"]
+__all__ = ["PoseScene", "pose_scene", "tail_power", "SCORE_FREQUENCIES", "EXPECTED_BINS", "EXPECTED_ORDER"]
 
 SCORE_FREQUENCIES = tuple(float(f) for f in np.arange(125.0, 4001.0, 125.0))  # 32 bins, 125 Hz-4 kHz
+EXPECTED_BINS = tuple(float(f) for f in np.arange(125.0, 8000.0, 250.0))  # 32 bins over the whole band
+EXPECTED_ORDER = 6  # the renderer's image order (`room.Scene.order`)
 
 
 class PoseScene(eqx.Module):
@@ -40,7 +42,10 @@ class PoseScene(eqx.Module):
         (the SINR proxy's ε).
       sensor: ``[F]`` the sensor noise alone (the SDR proxy's σ²).
       late_speech, late_noise: ``[F]`` the talker's and the noises' diffuse late power per mic (λ s(f) and
-        λ Σ_k n_k(f), λ with each pattern's mean-square gain).
+        λ Σ_k n_k(f), λ with each pattern's mean-square gain), the room tone in `late_noise`.
+      tail_speech, tail_noise: ``[F]`` the same from the renderer's stochastic tail (`tail_power`: the expected
+        energy of the images beyond `order`, as `room.room_impulse_response` fades it in), the room tone in
+        `tail_noise`; the expected-SDR objective's diffuse parts.
       talker_axis ``[3]``, noise_axes ``[K, 3]``: the sources' on-axis directions.
       talker_pattern, noise_pattern: their `Directivity` (static; one pattern for all noises).
       freqs: the bins (Hz), a concrete tuple; order: image-source order; reference: the 0-based reference
@@ -59,6 +64,8 @@ class PoseScene(eqx.Module):
     sensor: jax.Array
     late_speech: jax.Array
     late_noise: jax.Array
+    tail_speech: jax.Array
+    tail_noise: jax.Array
     talker_axis: jax.Array
     noise_axes: jax.Array
     talker_pattern: Directivity = eqx.field(static=True)
@@ -132,14 +139,41 @@ def pose_scene(scene, speech: np.ndarray | None = None, freqs=SCORE_FREQUENCIES,
     late = _diffuse_power(room)
     late_speech = late * _mean_square_gain(talker_pattern, freqs) * speech_psd
     late_noise = late * _mean_square_gain(noise_pattern, freqs) * np.sum(noise_psd, axis=0)
+    length = int(np.ceil((0.05 + scene.rt60) * sample_rate))  # the renderer's RIR length
+    tail_speech = tail_power(room, freqs, order, length, talker_pattern) * speech_psd
+    tail_noise = tail_power(room, freqs, order, length, noise_pattern) * np.sum(noise_psd, axis=0)
     if realism.talker_level_dba_1m is not None:  # the floors are in Pa²/Hz: they need the absolute level
         sensor = sensor + realism.mic_self_noise_psd
         if realism.room_tone_rc is not None:
-            late_noise = late_noise + _realism.room_tone_psd(realism.room_tone_rc, np.asarray(freqs),
-                                                             realism.room_tone_f_min_hz)
+            tone = _realism.room_tone_psd(realism.room_tone_rc, np.asarray(freqs), realism.room_tone_f_min_hz)
+            late_noise, tail_noise = late_noise + tone, tail_noise + tone
     return PoseScene(room, talker, noises, f32(speech_psd), f32(noise_psd), f32(sensor + late_noise), f32(sensor),
-                     f32(late_speech), f32(late_noise), talker_axis, noise_axes, talker_pattern, noise_pattern,
-                     tuple(float(f) for f in freqs), int(order), realism=realism)
+                     f32(late_speech), f32(late_noise), f32(tail_speech), f32(tail_noise), talker_axis, noise_axes,
+                     talker_pattern, noise_pattern, tuple(float(f) for f in freqs), int(order), realism=realism)
+
+
+def tail_power(room: Room, freqs, order: int, length: int, pattern: Directivity = OMNI,
+               sample_rate: float = SAMPLE_RATE) -> np.ndarray:
+    """Expected power ``[F]`` per unit source power of the renderer's stochastic tail at `freqs` (Hz).
+
+    `room.room_impulse_response` adds ``Σ_b w_b(f) sqrt(E_b(t)) fade(t) z(t)`` to the images (E: `tail_energy`
+    per band b, fade: its fade-in past the radius where `order` is complete, z: unit white noise shared by the
+    bands), so the tail's expected power at f is ``Σ_t (Σ_b w_b(f) sqrt(E_b(t)) fade(t))²`` over the `length`
+    samples, times the high-pass. The same units as the transfer functions' ``|h|²`` (direct path at 1 m: 1).
+    """
+    from armear_jax.room.propagation import _TAPER_WIDTH, _bands, band_partition, highpass_response, tail_energy
+    from armear_jax.room.shoebox import complete_radius
+    from armear_jax.steering import SPEED_OF_SOUND
+
+    times = jnp.arange(length, dtype=jnp.float32) / sample_rate
+    bands = _bands(room, pattern, OMNI)
+    energy = np.asarray(tail_energy(room, times, bands, pattern, OMNI, sample_rate, SPEED_OF_SOUND), float)
+    radius = float(complete_radius(room, order)) - 2.0 * _TAPER_WIDTH
+    fade = 1.0 / (1.0 + np.exp(-(SPEED_OF_SOUND * np.asarray(times, float) - radius) / (0.25 * _TAPER_WIDTH)))
+    weights = np.asarray(band_partition(jnp.asarray(freqs, jnp.float32), bands), float)  # [B, F]
+    amplitude = np.einsum("bf,bt->ft", weights, np.sqrt(energy) * fade[None])
+    highpass = np.abs(np.asarray(highpass_response(jnp.asarray(freqs, jnp.float32)), complex)) ** 2
+    return np.sum(amplitude**2, axis=-1) * highpass
 
 
 def _mean_square_gain(pattern: Directivity, freqs) -> np.ndarray:
