@@ -78,18 +78,18 @@ def _paths_at_bins(scene: PoseScene, source, axis, pattern, mics, scattering, or
     taper = jax.nn.sigmoid((radius - paths.distance) / (0.25 * _TAPER_WIDTH))  # the renderer's fade-out
     weights = band_partition(freqs, paths.bands)  # [B, F]
     highpass = highpass_response(freqs, sample_rate=SAMPLE_RATE)  # [F]
-    amplitude = jnp.einsum("bf,bci->fci", weights, paths.gain * (taper / paths.distance)[None])
-    amplitude = amplitude * highpass[:, None, None]
+    amplitude = jnp.einsum("bf,bci->fci", weights, paths.gain * (taper / paths.distance)[None])  # [F, C, I] real
     delay = paths.distance / SPEED_OF_SOUND  # [C, I] s
     rho = window_coherence((delay - origin) * SAMPLE_RATE)  # [C, I]
     phase = -2.0 * jnp.pi * freqs[:, None, None] * delay[None]
-    unit = jax.lax.complex(jnp.cos(phase), jnp.sin(phase))  # [F, C, I]
-    coherent = jnp.sum((amplitude * rho[None]) * unit, axis=-1)  # [F, C]
-    incoherent = (amplitude * safe_sqrt(jnp.maximum(1.0 - rho**2, 0.0))[None]) * unit  # [F, C, I]; grad-safe at ρ=1
+    unit = jax.lax.complex(jnp.cos(phase), jnp.sin(phase)) * highpass[:, None, None]  # [F, C, I]
+    cast = lambda x: x.astype(unit.dtype)  # noqa: E731  (strict promotion: explicit casts)
+    coherent = jnp.sum(cast(amplitude * rho[None]) * unit, axis=-1)  # [F, C]
+    incoherent = cast(amplitude * safe_sqrt(jnp.maximum(1.0 - rho**2, 0.0))[None]) * unit  # grad-safe at ρ = 1
     if scattering is not None:
         correction = _scattering_correction(paths, mics, scattering, scene.order, scene.freqs, weights,
                                             SPEED_OF_SOUND)  # [F, C]
-        coherent = coherent + correction * (highpass[:, None] * rho[None, :, 0]).astype(correction.dtype)
+        coherent = coherent + correction * highpass[:, None] * cast(rho[None, :, 0])
     return coherent, incoherent
 
 
