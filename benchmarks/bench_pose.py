@@ -7,7 +7,8 @@ Ours: `optimise_pose`, 16 starts x 200 Adam steps through MJX kinematics and the
 `jax.grad`, vmapped (compile time apart). Peer: SciPy's L-BFGS-B on the same jitted score with
 finite-difference gradients and the same penalties, one start at a time (what a user without
 autodiff would run), from the same 16 starts. Prints time, best safe score, and the ratio, for the
-SINR objective and for the distortion-aware SDR objective (`objective="sdr"`). For the rendered objective
+expected-SDR objective (the default; its own search, `EXPECTED_CONFIG`: 8 starts x 60 steps), the SINR proxy
+and the distortion-aware SDR proxy (`objective="sdr"`), each with its time per pose scored. For the rendered objective
 (`rendered_si_sdr`), one `jax.grad` gradient against central finite differences, and the study's refinement.
 """
 
@@ -45,8 +46,13 @@ def bench(objective: str) -> list[dict]:
     from armear_jax import pose_optimisation as O
 
     world, model, environment, paper = _setting()
-    scene = O.pose_scene(world.scene)
-    config = O.OptimiseConfig(starts=16, steps=200, objective=objective)
+    if objective == "expected":  # the default objective: its scene (the renderer's order, the whole band) and search
+        scene = O.pose_scene(world.scene, directivity=True, order=O.EXPECTED_ORDER, freqs=O.EXPECTED_BINS)
+        config = O.EXPECTED_CONFIG
+    else:
+        scene = O.pose_scene(world.scene)
+        config = O.OptimiseConfig(starts=16, steps=200, objective=objective)
+    starts_n, steps_n = config.starts, config.steps
     start = time.perf_counter()
     O.optimise_pose(model, scene, environment, paper[None], config=config)
     compile_s = time.perf_counter() - start
@@ -67,7 +73,7 @@ def bench(objective: str) -> list[dict]:
                            * penalty(jnp.asarray(q, jnp.float32)))
     rng = np.random.default_rng(config.seed)
     starts = np.concatenate([paper[None], rng.uniform(np.where(np.isfinite(lower), lower, -np.pi),
-                                                      np.where(np.isfinite(upper), upper, np.pi), (15, 7))])
+                                                      np.where(np.isfinite(upper), upper, np.pi), (starts_n - 1, 7))])
     loss(starts[0])
     start = time.perf_counter()
     best = -np.inf
@@ -75,7 +81,7 @@ def bench(objective: str) -> list[dict]:
     for q0 in starts:
         q0 = np.clip(q0, [b[0] if b[0] is not None else -np.inf for b in bounds],
                      [b[1] if b[1] is not None else np.inf for b in bounds])
-        found = minimize(loss, q0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 200})
+        found = minimize(loss, q0, method="L-BFGS-B", bounds=bounds, options={"maxiter": steps_n})
         evaluations += found.nfev
         if A.check_pose(model, found.x, environment).ok:
             best = max(best, float(score(jnp.asarray(found.x, jnp.float32))))
@@ -84,17 +90,38 @@ def bench(objective: str) -> list[dict]:
     print("| method | time | best safe score | function evaluations |")
     print("|---|---|---|---|")
     print(f"| the paper's IK pose (heuristic) | - | {paper_score:.2f} dB | - |")
-    print(f"| ours: optimise_pose, 16 starts x 200 Adam steps, jax.grad + vmap | {ours:.2f} s (compile "
-          f"{compile_s - ours:.1f} s) | {result.score:.2f} dB | {16 * 200} gradients |")
-    print(f"| peer: SciPy L-BFGS-B, finite differences, 16 starts in a loop | {peer:.2f} s | {best:.2f} dB | "
+    print(f"| ours: optimise_pose, {starts_n} starts x {steps_n} Adam steps, jax.grad + vmap | {ours:.2f} s (compile "
+          f"{compile_s - ours:.1f} s) | {result.score:.2f} dB | {starts_n * steps_n} gradients |")
+    print(f"| peer: SciPy L-BFGS-B, finite differences, {starts_n} starts in a loop | {peer:.2f} s | {best:.2f} dB | "
           f"{evaluations} |")
     print(f"\nratio (peer time / ours): {peer / ours:.1f}x; target: ours within 5 s on the 2-core CPU after compilation")
-    measured = (f"objective {objective}, the paper's overall setting; 16 starts [16, 7], best safe pose; ours 200 Adam "
-                "steps per start (median of 3 runs), the peer L-BFGS-B (maxiter 200) one start after another")
+    measured = (f"objective {objective}, the paper's overall setting; {starts_n} starts [{starts_n}, 7], best safe pose; "
+                f"ours {steps_n} Adam steps per start (median of 3 runs), the peer L-BFGS-B (maxiter {steps_n}) one "
+                "start after another")
     return [row(f"optimise one pose, {objective}", measured, ours, peer, "SciPy L-BFGS-B, finite differences",
                 table="pose", objective=objective, compile_s=compile_s - ours, paper_score_db=paper_score,
                 ours_score_db=float(result.score), peer_score_db=best, ours_gradients=16 * 200,
-                peer_evaluations=int(evaluations))]
+                peer_evaluations=int(evaluations), ours_starts=starts_n, ours_steps=steps_n,
+                score_ms_per_pose=_score_time(model, scene, objective))]
+
+
+def _score_time(model, scene, objective: str, poses: int = 16) -> float:
+    """Milliseconds per pose of the objective's value, `poses` poses in one jitted batch (median of 5)."""
+    import jax
+
+    from armear_jax import arm as A
+    from armear_jax import pose_optimisation as O
+
+    lower, upper = A.joint_limits()
+    qs = np.random.default_rng(1).uniform(np.where(np.isfinite(lower), lower, -np.pi),
+                                          np.where(np.isfinite(upper), upper, np.pi), (poses, 7))
+    jax.block_until_ready(O.score_poses(model, qs, scene, objective))
+    runs = []
+    for _ in range(5):
+        start = time.perf_counter()
+        jax.block_until_ready(O.score_poses(model, qs, scene, objective))
+        runs.append(time.perf_counter() - start)
+    return float(np.median(runs)) / poses * 1e3
 
 
 def bench_rendered(realisations: int = 2, steps: int = 12) -> list[dict]:
@@ -160,10 +187,14 @@ def bench_rendered(realisations: int = 2, steps: int = 12) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    parser.add_argument("--objectives", nargs="+", default=["expected", "sinr", "sdr"],
+                        help="objectives to time (default all three)")
+    parser.add_argument("--no-rendered", action="store_true", help="skip the rendered objective's rows")
     args = parser.parse_args()
     print(f"machine: {machine()}", flush=True)
-    rows = [r for objective in ("sinr", "sdr") for r in bench(objective)]
-    rows += bench_rendered()
+    rows = [r for objective in args.objectives for r in bench(objective)]
+    if not args.no_rendered:
+        rows += bench_rendered()
     if args.json:
         write_results(args.json, "pose", rows)
 

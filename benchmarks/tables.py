@@ -205,13 +205,16 @@ def vision(results: dict) -> str:
 def pose(results: dict) -> str:
     lines = []
     for r in rows_of(results, "pose"):
-        objective = {"sinr": "SINR (default)", "sdr": "SDR (distortion-aware)"}.get(r["objective"], r["objective"])
+        objective = {"expected": "expected SDR (default)", "sinr": "SINR proxy",
+                     "sdr": "SDR proxy (distortion-aware)"}.get(r["objective"], r["objective"])
+        starts, steps = r.get("ours_starts", 16), r.get("ours_steps", 200)
+        per_pose = "" if r.get("score_ms_per_pose") is None else f"; {r['score_ms_per_pose']:.1f} ms per pose scored"
         lines += [[objective, "the paper's IK pose (heuristic)", "-", f"{r['paper_score_db']:.2f} dB", "-"],
-                  [objective, "ours: 16 starts x 200 Adam steps, jax.grad + vmap",
-                   f"**{seconds(r['ours_s'])}** (compile {compile_time(r['compile_s'])})",
+                  [objective, f"ours: {starts} starts x {steps} Adam steps, jax.grad + vmap",
+                   f"**{seconds(r['ours_s'])}** (compile {compile_time(r['compile_s'])}{per_pose})",
                    f"**{r['ours_score_db']:.2f} dB**",
                    f"{r['ours_gradients']} gradients"],
-                  [objective, "SciPy L-BFGS-B, finite differences, 16 starts", seconds(r["peer_s"]),
+                  [objective, f"SciPy L-BFGS-B, finite differences, {starts} starts", seconds(r["peer_s"]),
                    f"{r['peer_score_db']:.2f} dB", str(r["peer_evaluations"])],
                   [objective, "ratio (peer time / ours)", times(speedup(r)), "", ""]]
     parts = [table(["objective", "method", "time", "best safe score", "function evaluations"], lines)]

@@ -220,13 +220,13 @@ def test_optimise_pose_command_refines_and_writes_a_safe_pose(optimised_pose):
 
     stdout, out, written = optimised_pose
     assert "paper's IK pose: ok" in stdout and out.with_suffix(".png").stat().st_size > 10_000
-    assert "refining 2 poses x 2 steps" in stdout
+    assert "optimising 2 starts x 4 steps" in stdout and "refining 2 poses x 2 steps" in stdout
     q = A.load_pose_file(out)
     # score_db is the refinement's best safe iterate (the paper's pose is one of its starts), paper_pose_score_db
     # the paper pose's rendered SI-SDR compiled alone: at its ~8.7 dB a relative change d of the MVDR output moves
     # it by about 8.7 d · 10^(8.7/20) ≈ 24 d dB, ≲ 0.01 dB for d up to a few 1e-4 (the loaded solve's cond times
     # eps): the bound is 0.05 dB, as in the refinement test below; losing the start costs more.
-    assert written["objective"] == "sdr+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
+    assert written["objective"] == "expected+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")

@@ -176,7 +176,7 @@ def test_each_study_depends_on_its_own_code_and_nothing_it_cannot_see():
     if subprocess.run(["git", "-C", str(provenance.ROOT), "rev-parse", "HEAD"], capture_output=True).returncode:
         pytest.skip("this checkout is not a git repository")
     assert set(provenance.STUDY_RUNS) == {"ssl", "enhancement", "min_wer", "overall", "reference_selection",
-                                          "pose_optimisation", "streaming"}
+                                          "pose_optimisation", "pose_heldout", "streaming"}
     for study, entry in provenance.STUDY_RUNS.items():
         files = provenance.study_files(study)
         code = [f for f in files if f.endswith(".py")]

@@ -64,6 +64,16 @@ def scene_from_arguments(args):
     return world, O.pose_scene(world.scene, realism=realism), A.build_arm(), environment
 
 
+def expected_scene(world, args):
+    """The `PoseScene` of the expected-SDR objective for `world`: the renderer's order, the whole band, the
+    sources' directivities, the realism of `args`."""
+    from armear_jax import pose_optimisation as O
+    from armear_jax.room.realism import realism_preset
+
+    return O.pose_scene(world.scene, directivity=True, realism=realism_preset(getattr(args, "realism", "ideal")),
+                        order=O.EXPECTED_ORDER, freqs=O.EXPECTED_BINS)
+
+
 def paper_pose(model, face, environment):
     """The paper's heuristic listening pose (IK from the face-detection view) or None, with its plan."""
     import numpy as np

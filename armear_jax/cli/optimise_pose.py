@@ -1,6 +1,6 @@
-"""`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR (or, with
-``--objective sdr``, the distortion-aware SDR at mic 16) for a talker and noise sources, by multi-start
-gradient ascent through MJX kinematics and the room model; safe or nothing. ``--refine N`` then takes
+"""`armear optimise-pose`: the arm pose that maximises the expected SDR of the oracle-mask MVDR at mic 16
+(`pose_optimisation.expected_sdr`; ``--objective sinr`` or ``sdr`` for the two faster proxies) for a talker and
+noise sources, by multi-start gradient ascent through MJX kinematics and the room model; safe or nothing. ``--refine N`` then takes
 the paper's pose and the proxy's pose N steps further on the rendered objective (`rendered_si_sdr`: 1 s of
 a shipped training sentence, the mean over ``--realisations`` late-reverberation draws) and keeps the best.
 
@@ -12,25 +12,30 @@ Writes a pose file (``{"q_deg", "q_rad", "score_db", "talker_face_m", ...}``, th
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
-from armear_jax.cli._scene import add_scene_arguments, paper_pose, scene_from_arguments
+from armear_jax.cli._scene import add_scene_arguments, expected_scene, paper_pose, scene_from_arguments
 
 PROG = "armear optimise-pose"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scene_arguments(parser)
-    parser.add_argument("--starts", type=int, default=16, help="parallel starts (default 16; the paper's pose first)")
-    parser.add_argument("--steps", type=int, default=200, help="Adam steps (default 200)")
+    parser.add_argument("--starts", type=int, default=None,
+                        help="parallel starts, the paper's pose first (default 8 for expected, 16 for the proxies)")
+    parser.add_argument("--steps", type=int, default=None, help="Adam steps (default 60 for expected, 200 for the "
+                        "proxies)")
     parser.add_argument("--face-in-view", type=float, default=None, metavar="DEG",
                         help="keep the face within DEG of the wrist camera's axis")
-    parser.add_argument("--objective", choices=("sinr", "sdr"), default="sinr",
-                        help="sinr: narrow-band output SINR (fast); sdr: distortion-aware SDR at mic 16 "
-                             "(models the late reverberant speech)")
+    parser.add_argument("--objective", choices=("expected", "sinr", "sdr"), default="expected",
+                        help="expected (default): the MVDR's expected SDR at mic 16 with the renderer's images and "
+                             "tail and the STFT window (ranks held-out poses as the rendered SI-SDR does; about 60 "
+                             "s on a 2-core CPU); sinr: narrow-band output SINR (fast); sdr: the older "
+                             "distortion-aware SDR proxy")
     parser.add_argument("--refine", type=int, default=0, metavar="N",
                         help="then N Adam steps on the rendered SI-SDR from the paper's and the proxy's pose "
                              "(about 1.5 s a step on a 2-core CPU; default 0: off)")
@@ -47,12 +52,17 @@ def run(args: argparse.Namespace) -> int:
     from armear_jax import arm as A
     from armear_jax import pose_optimisation as O
 
+    defaults = O.EXPECTED_CONFIG if args.objective == "expected" else O.OptimiseConfig()
+    args.starts = defaults.starts if args.starts is None else args.starts
+    args.steps = defaults.steps if args.steps is None else args.steps
     if args.starts < 1 or args.steps < 1 or args.refine < 0 or args.realisations < 1:
         print(f"{PROG}: --starts, --steps and --realisations must be at least 1 and --refine at least 0; got "
               f"{args.starts}, {args.steps}, {args.realisations} and {args.refine}.")
         return 2
     try:
         world, scene, model, environment = scene_from_arguments(args)
+        if args.objective == "expected":
+            scene = expected_scene(world, args)
     except ValueError as error:
         print(f"{PROG}: {error}")
         return 2
@@ -62,8 +72,8 @@ def run(args: argparse.Namespace) -> int:
                                                                  objective=args.objective))
     print(f"paper's IK pose: {plan.status}" + (f", predicted {paper_score:.2f} dB" if paper_score is not None
                                                  else f" ({plan.reason})"), flush=True)
-    config = O.OptimiseConfig(starts=args.starts, steps=args.steps, face_in_view_deg=args.face_in_view, seed=args.seed,
-                              objective=args.objective)
+    config = dataclasses.replace(defaults, starts=args.starts, steps=args.steps, face_in_view_deg=args.face_in_view,
+                                 seed=args.seed, objective=args.objective)
     print(f"optimising {args.starts} starts x {args.steps} steps ...", flush=True)
     start = time.perf_counter()
     result = O.optimise_pose(model, scene, environment, initial, config=config)
@@ -135,7 +145,7 @@ def _plot(path: Path, result, paper_score) -> None:
     if paper_score is not None:
         ax.axhline(paper_score, color="k", ls="--", lw=1, label="paper's IK pose")
         ax.legend(fontsize=8)
-    ax.set(xlabel="Adam step", ylabel="predicted MVDR output SINR (dB)",
+    ax.set(xlabel="Adam step", ylabel="objective (dB)",
            title="pose optimisation: each start (blue ended safe, red not; bold the chosen one)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

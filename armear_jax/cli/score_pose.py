@@ -1,5 +1,6 @@
-"""`armear score-pose`: the predicted MVDR output SINR and distortion-aware SDR (at mic 16) of a pose file
-for a talker and noise sources, beside the paper's IK pose and the static poses, with the safety report."""
+"""`armear score-pose`: the expected SDR (the default objective), the predicted MVDR output SINR and the
+distortion-aware SDR proxy (at mic 16) of a pose file for a talker and noise sources, beside the paper's IK pose
+and the static poses, with the safety report."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armear_jax.cli._scene import add_scene_arguments, paper_pose, scene_from_arguments
+from armear_jax.cli._scene import add_scene_arguments, expected_scene, paper_pose, scene_from_arguments
 
 PROG = "armear score-pose"
 
@@ -39,9 +40,11 @@ def run(args: argparse.Namespace) -> int:
         rows[name] = A.named_pose(name)
     poses = np.stack(list(rows.values()))
     sinr, sdr = (np.asarray(O.score_poses(model, poses, scene, objective)) for objective in ("sinr", "sdr"))
-    print("| pose | predicted MVDR output SINR | predicted SDR at mic 16 (distortion-aware) | safety |")
-    print("|---|---|---|---|")
-    for (name, pose), a, b in zip(rows.items(), sinr, sdr, strict=True):
+    expected = np.asarray(O.score_poses(model, poses, expected_scene(world, args), "expected"))
+    print("| pose | expected SDR at mic 16 | predicted MVDR output SINR | distortion-aware SDR proxy at mic 16 | safety |")
+    print("|---|---|---|---|---|")
+    for (name, pose), e, a, b in zip(rows.items(), expected, sinr, sdr, strict=True):
         report = A.check_pose(model, pose, environment)
-        print(f"| {name} | {a:.2f} dB | {b:.2f} dB | {'OK' if report.ok else '; '.join(report.violations[:2])} |")
+        print(f"| {name} | {e:.2f} dB | {a:.2f} dB | {b:.2f} dB | "
+              f"{'OK' if report.ok else '; '.join(report.violations[:2])} |")
     return 0

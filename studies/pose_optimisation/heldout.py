@@ -11,7 +11,7 @@ Per scene (its agreement SNR cycles through -5, 0, 5, 10 dB with the scene index
 3. the reference: the rendered oracle-mask MVDR SI-SDR at mic 16 (`rendered_si_sdr`: 3 s of a test sentence, the
    renderer's order and tail, the links' scattering and the floors) under `DRAWS` independent realisations of
    the late reverberation, one row per pose with every draw, so the summary can show how stable their mean is;
-4. the gains: the paper's pose, the expected-SDR pose and Stat. 1 rendered with `room.render` under the realism
+4. the gains: the paper's pose and the expected-SDR pose rendered with `room.render` under the realism
    preset (mic errors, converter and ego-noise included) with two test sentences at -5, 0, 5, 10 dB; oracle- and
    DNN-mask MVDR (reference mic 16), SI-SDR against the speech image, Whisper base WER (DNN masks).
 Two resumable CSVs (`studies/store.py`): ``agreement.csv`` and ``gains.csv``.
@@ -34,7 +34,7 @@ GAIN_FIELDS = ["scene", "snr_db", "device", "masks", "split", "distance", "rt60"
                "text", "q_deg"]
 AGREEMENT_SNRS = (-5.0, 0.0, 5.0, 10.0)
 GAIN_SNRS = (-5.0, 0.0, 5.0, 10.0)
-GAIN_DEVICES = ("paper", "expected", "stat_1")
+GAIN_DEVICES = ("paper", "expected")
 DRAWS = 8  # realisations of the late reverberation per pose
 REFERENCE_SECONDS = 3.0
 PERTURBATIONS, PERTURBATION_RAD = 5, 0.35
@@ -152,7 +152,8 @@ class HeldoutStudy:
                 for masks, masker in (("oracle", P.oracle_masker), ("dnn", self.masker)):
                     out, _ = P.enhance(spectrum, masker(recording, spectrum), ref, mixture.shape[-1])
                     row = dict(snr_db=snr, device=name, masks=masks, si_sdr_db=float(aj.si_sdr(out, r.speech[ref])),
-                               words=len(text.split()), q_deg=" ".join(f"{v:.3f}" for v in np.rad2deg(poses[name])))
+                               words=len(text.split()), q_deg=" ".join(f"{v:.3f}" for v in np.rad2deg(poses[name])),
+                               wer="", text="")
                     rows.append(row)
                     if masks == "dnn":
                         heard.append((row, out))
@@ -165,8 +166,9 @@ class HeldoutStudy:
 
 
 def run(out: Path, split: str = "heldout", count: int = 24, realism: str = "lab", asr: bool = True,
-        gains: bool = True) -> Path:
-    """Run (or resume) `count` scenes of `split` into `out` (``agreement.csv``, ``gains.csv``); returns `out`."""
+        gains: bool = True, start: int = 0) -> Path:
+    """Run (or resume) scenes `start` .. `count` - 1 of `split` into `out` (``agreement.csv``, ``gains.csv``;
+    disjoint spans run side by side write CSVs that concatenate); returns `out`."""
     from armear_jax import pose_optimisation as O
     from studies.folders import claim
     from studies.store import ResultStore
@@ -175,7 +177,7 @@ def run(out: Path, split: str = "heldout", count: int = 24, realism: str = "lab"
     agreement = ResultStore(out / "agreement.csv", AGREEMENT_FIELDS, key_size=2)
     gain_store = ResultStore(out / "gains.csv", GAIN_FIELDS, key_size=4)
     study, start = HeldoutStudy(preset, asr), time.perf_counter()
-    scenes = SPLITS[split](count)
+    scenes = SPLITS[split](count)[start:]
     for k, scene in enumerate(scenes):
         agreement_done = agreement.done(scene.name, "paper")
         gains_done = not gains or gain_store.done(scene.name, GAIN_SNRS[-1], GAIN_DEVICES[-1], "dnn")
