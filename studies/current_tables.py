@@ -26,8 +26,10 @@ CURRENT = {  # study -> its results folder (relative to studies/<study>/)
     "min_wer": "results/quick-lab",
     "overall": "results/quick-lab",
     "streaming": "results/quick-lab",  # three tables: ssl.csv, enhancement.csv, moving.csv
+    "pose_heldout": "results/heldout-lab",  # the expected-SDR objective and its poses on held-out scenes
 }
-RESULTS = {"streaming": "ssl.csv"}  # the file that says a folder has results (default results.csv)
+RESULTS = {"streaming": "ssl.csv", "pose_heldout": "agreement.csv"}  # says a folder has results (else results.csv)
+DIRECTORIES = {"pose_heldout": "pose_optimisation"}  # a study whose folder is another study's (else its name)
 
 
 def _summarise(study: str, folder: Path) -> str:
@@ -41,6 +43,10 @@ def _summarise(study: str, folder: Path) -> str:
         from studies.streaming.summary import summarise
 
         return summarise(folder)
+    elif study == "pose_heldout":
+        from studies.pose_optimisation.heldout_summary import summarise
+
+        return summarise(folder)
     else:
         from studies.overall.summary import summarise
     return summarise(folder / "results.csv", folder)
@@ -50,7 +56,7 @@ def block(study: str) -> str | None:
     """The Markdown block of `study`, or None when its folder has no results yet."""
     from studies.provenance import staleness
 
-    folder = HERE / study / CURRENT[study]
+    folder = HERE / DIRECTORIES.get(study, study) / CURRENT[study]
     if not (folder / RESULTS.get(study, "results.csv")).is_file():
         return None
     record = {}
@@ -75,7 +81,7 @@ def write_readmes() -> list[Path]:
         text_block = block(study)
         if text_block is None:
             continue
-        readme = HERE / study / "README.md"
+        readme = HERE / DIRECTORIES.get(study, study) / "README.md"
         text = original = readme.read_text()
         start, end = f"<!-- current:{study} -->", f"<!-- /current:{study} -->"
         replaced = replace_block(text, start, end, text_block)

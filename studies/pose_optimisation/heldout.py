@@ -176,7 +176,7 @@ def run(out: Path, split: str = "heldout", count: int = 24, realism: str = "lab"
     preset = claim(out, realism)
     agreement = ResultStore(out / "agreement.csv", AGREEMENT_FIELDS, key_size=2)
     gain_store = ResultStore(out / "gains.csv", GAIN_FIELDS, key_size=4)
-    study, start = HeldoutStudy(preset, asr), time.perf_counter()
+    study, began = HeldoutStudy(preset, asr), time.perf_counter()
     scenes = SPLITS[split](count)[start:]
     for k, scene in enumerate(scenes):
         agreement_done = agreement.done(scene.name, "paper")
@@ -205,7 +205,7 @@ def run(out: Path, split: str = "heldout", count: int = 24, realism: str = "lab"
         except RuntimeError as error:
             print(f"[{k + 1}/{len(scenes)}] {scene.name}: skipped ({error})", flush=True)
             continue
-        elapsed = time.perf_counter() - start
+        elapsed = time.perf_counter() - began
         print(f"[{k + 1}/{len(scenes)}] {scene.name} ({scene.distance:.2f} m, RT60 {scene.rt60:.2f} s): "
               f"{time.perf_counter() - t:.0f} s (elapsed {elapsed / 60:.1f} min)", flush=True)
     return out
