@@ -18,7 +18,7 @@ for bidir in (True, False):
     b = lstm_layers(w, x, MaskNetConfig(hidden=256, bidirectional=bidir, backend="scan"))
     print("cudnn vs scan, bidirectional", bidir, "max |diff|", float(np.abs(a - b).max()))
 PY
-# PART=bench runs the checks and benchmarks, PART=train the training, PART=streaming the streaming chain alone
+# PART=bench runs the checks and benchmarks, PART=train the training, PART=pose bench_pose (expected, sinr), PART=streaming the streaming chain alone
 # (bench_streaming: one stream, then batches of 1, 16, 64, 256); unset runs bench and train (over 10 minutes).
 PART=${PART:-all}
 if [ "$PART" = bench ] || [ "$PART" = all ]; then
@@ -32,6 +32,11 @@ if [ "$PART" = streaming ]; then
 # benchmarks/results/streaming_gpu_h100.json's schema; on an H200 name the copy streaming_gpu_h200.json instead.
 timeout 540 python -m benchmarks.bench_streaming --repeats 3 --batch 1 16 64 256 \
   --json "$OUT/streaming_gpu_h100.json" 2>&1 | tail -40
+fi
+if [ "$PART" = pose ]; then
+# benchmarks/results/pose_gpu_h100.json's schema: the expected-SDR search and the SINR proxy's, no rendered rows
+timeout 540 python -m benchmarks.bench_pose --objectives expected sinr --no-rendered \
+  --json "$OUT/pose_gpu_h100.json" 2>&1 | tail -30
 fi
 if [ "$PART" = train ] || [ "$PART" = all ]; then
 python -m training.main --config small --workdir "$OUT/small" --time-limit "${TRAIN_SECONDS:-180}" \

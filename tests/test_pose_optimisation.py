@@ -179,12 +179,14 @@ def test_the_proxies_model_the_talkers_directivity(setting):
     talker = world.scene.talker
     away = tuple(-np.asarray(talker.facing()))
     scene = O.pose_scene(world.scene, directivity=True)
-    turned = O.pose_scene(dataclasses.replace(world.scene, talker=dataclasses.replace(talker, axis=away)),
-                          directivity=True)
+    turned_scene = dataclasses.replace(world.scene, talker=dataclasses.replace(talker, axis=away))
+    turned = O.pose_scene(turned_scene, directivity=True)
     assert scene.talker_pattern == talker.pattern and O.pose_scene(world.scene).talker_pattern == R.OMNI
     q = jnp.asarray(A.named_pose("stat_1"), jnp.float32)
+    order = {"expected": O.EXPECTED_ORDER}  # the expected SDR at the renderer's order (at order 2 its tail dominates)
     for objective in O.OBJECTIVES:
-        facing, back = (float(O.score_pose(model, q, s, objective=objective)) for s in (scene, turned))
+        facing, back = (float(O.score_pose(model, q, O.pose_scene(w, directivity=True, order=order.get(objective, 2)),
+                                           objective=objective)) for w in (world.scene, turned_scene))
         assert back < facing - 0.2, (objective, facing, back)  # speech is mostly below the driver's beaming
     assert float(jnp.sum(turned.late_speech)) == pytest.approx(float(jnp.sum(scene.late_speech)))  # same power
     omni_late = _diffuse_power(world.scene.room()) * np.asarray(scene.speech_psd)

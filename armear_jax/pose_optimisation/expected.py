@@ -21,6 +21,11 @@ With ``Φ_XX`` (the talker) and ``Φ_BB`` (every noise, its tail, the floors) th
 mic leaves distortion ``(w - u)ᴴ Φ_XX (w - u)`` and residual noise ``wᴴ Φ_BB w``; the score is the broadband
 ``10 log10(Σ_f Φ_XX[r, r] / Σ_f (distortion + noise))``, the expected SDR against the reverberant image at the
 reference, which the rendered oracle-mask SI-SDR measures. A C x C solve and an I-path outer product per bin.
+
+Score it on a `PoseScene` of the renderer's order (`EXPECTED_ORDER`, 6; `pose_scene(..., order=EXPECTED_ORDER,
+freqs=EXPECTED_BINS, directivity=True)`): at a low order the renderer's tail fades in a few ms after the direct
+sound, and this model takes the whole tail as incoherent with the frame, so the tail's share dominates and the score
+hardly moves with the pose (order 2: Spearman 0.61 with the rendered SI-SDR on a development scene, 0.83 at order 6).
 """
 
 from __future__ import annotations
