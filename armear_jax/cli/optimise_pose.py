@@ -1,6 +1,8 @@
-"""`armear optimise-pose`: the arm pose that maximises the expected SDR of the oracle-mask MVDR at mic 16
-(`pose_optimisation.expected_sdr`; ``--objective sinr`` or ``sdr`` for the two faster proxies) for a talker and
-noise sources, by multi-start gradient ascent through MJX kinematics and the room model; safe or nothing. ``--refine N`` then takes
+"""`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR (``--objective sdr``: the
+distortion-aware SDR proxy; ``--objective expected``: the expected SDR, `pose_optimisation.expected_sdr`) for a
+talker and noise sources, by multi-start gradient ascent through MJX kinematics and the room model; safe or
+nothing. The default stays the SINR proxy: on held-out scenes no objective ranks poses as the rendered SI-SDR
+does (`studies/pose_optimisation/README.md`), and the expected-SDR pose lost to the paper's beyond the arm's reach. ``--refine N`` then takes
 the paper's pose and the proxy's pose N steps further on the rendered objective (`rendered_si_sdr`: 1 s of
 a shipped training sentence, the mean over ``--realisations`` late-reverberation draws) and keeps the best.
 
@@ -31,11 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "proxies)")
     parser.add_argument("--face-in-view", type=float, default=None, metavar="DEG",
                         help="keep the face within DEG of the wrist camera's axis")
-    parser.add_argument("--objective", choices=("expected", "sinr", "sdr"), default="expected",
-                        help="expected (default): the MVDR's expected SDR at mic 16 with the renderer's images and "
-                             "tail and the STFT window (ranks held-out poses as the rendered SI-SDR does; about 60 "
-                             "s on a 2-core CPU); sinr: narrow-band output SINR (fast); sdr: the older "
-                             "distortion-aware SDR proxy")
+    parser.add_argument("--objective", choices=("sinr", "sdr", "expected"), default="sinr",
+                        help="sinr (default): narrow-band output SINR (fast); sdr: distortion-aware SDR proxy at mic "
+                             "16; expected: the MVDR's expected SDR at mic 16 with the renderer's images and tail and "
+                             "the STFT window (about 60 s on a 2-core CPU; on held-out scenes it ranks poses no "
+                             "better than the proxies, studies/pose_optimisation/README.md)")
     parser.add_argument("--refine", type=int, default=0, metavar="N",
                         help="then N Adam steps on the rendered SI-SDR from the paper's and the proxy's pose "
                              "(about 1.5 s a step on a 2-core CPU; default 0: off)")

@@ -21,7 +21,7 @@ from armear_jax._blocks import write_atomic
 from studies.provenance import stale_header, summary_target
 from studies.stats import bootstrap_mean, bootstrap_ratio, format_interval
 
-OBJECTIVES = {"expected_db": "expected SDR (new default)", "sdr_db": "SDR proxy (distortion-aware)",
+OBJECTIVES = {"expected_db": "expected SDR", "sdr_db": "SDR proxy (distortion-aware)",
               "sinr_db": "SINR proxy"}
 NEAR = ("paper", "expected", *(f"perturbed_{k}" for k in range(1, 6)))  # the arm-near poses: the hard ranking
 DISTANCE_BINS = ((0.0, 1.3, "within reach (< 1.3 m)"), (1.3, 2.0, "1.3-2 m"), (2.0, 9.0, "beyond reach (> 2 m)"))
@@ -313,8 +313,8 @@ def summarise(out) -> str:
     stable = reliability(scenes)
     times = [float(r["expected_ms"]) for p in scenes.values() for r in p.values()]
     parts = [stale_header(reason) if reason else "",
-             f"# Held-out pose study: {len(scenes)} scenes ({out.name})", "",
-             "## Rank agreement with the rendered oracle-mask SI-SDR", "", table, "",
+             f"### Held-out pose study: {len(scenes)} scenes ({out.name})", "",
+             "#### Rank agreement with the rendered oracle-mask SI-SDR", "", table, "",
              f"Reference: the mean over {stable['draws']} late-reverberation draws per pose (one draw scatters by "
              f"{stable['draw_std_db']:.2f} dB, SD); its split-half Spearman is {stable['split_half']:.2f} (4 draws "
              f"against the other 4), {stable['spearman_brown']:.2f} for all {stable['draws']} by Spearman-Brown. "
@@ -322,10 +322,10 @@ def summarise(out) -> str:
              f"{np.mean(times):.1f} ms per pose scored (a batch of ten, jitted, this CPU).", ""]
     if gains:
         g_table, _ = gains_table(gains)
-        parts += ["## Expected-SDR pose against the paper's IK pose", "",
+        parts += ["#### Expected-SDR pose against the paper's IK pose", "",
                   "Paper's pose → expected-SDR pose: gain [95 % bootstrap CI over scenes].", "", g_table, "",
                   by_distance(gains), "", "![gain against distance](gain_vs_distance.png)", ""]
-    parts += ["## What the expected-SDR pose exploits", "", exploits(scenes), "",
+    parts += ["#### What the expected-SDR pose exploits", "", exploits(scenes), "",
               breakdown(scenes, target), "", "![poses by scene type](poses_by_scene_type.png)", "",
               "![objectives against rendered](objective_vs_rendered.png)", ""]
     _figures(scenes, gains, target)
