@@ -25,7 +25,7 @@ reference, which the rendered oracle-mask SI-SDR measures. A C x C solve and an 
 Score it on a `PoseScene` of the renderer's order (`EXPECTED_ORDER`, 6; `pose_scene(..., order=EXPECTED_ORDER,
 freqs=EXPECTED_BINS, directivity=True)`): at a low order the renderer's tail fades in a few ms after the direct
 sound, and this model takes the whole tail as incoherent with the frame, so the tail's share dominates and the score
-hardly moves with the pose (order 2: Spearman 0.61 with the rendered SI-SDR on a development scene, 0.83 at order 6).
+hardly moves with the pose (`tests/test_pose_optimisation.py` scores the talker's directivity at this order).
 """
 
 from __future__ import annotations
