@@ -65,7 +65,8 @@ EXPECTED_CONFIG = OptimiseConfig(starts=8, steps=60, learning_rate=0.05, objecti
 
 class OptimisedPose(NamedTuple):
     """`q` ``[7]`` (None if no start ended safe), its `score` (dB), the `start` index, every start's final
-    score and safety, the `trace` ``[steps, S]`` of scores, and the winner's `report`."""
+    score and safety, the `trace` ``[steps, S]`` of scores, the winner's `report`, and every start's kept
+    pose `finals` ``[S, 7]``."""
 
     q: np.ndarray | None
     score: float
@@ -74,6 +75,7 @@ class OptimisedPose(NamedTuple):
     safe: np.ndarray
     trace: np.ndarray
     report: SafetyReport | None
+    finals: np.ndarray
 
 
 def _objective_score(arm: ArmModel, q: jax.Array, target, objective: str) -> jax.Array:
@@ -152,9 +154,9 @@ def optimise_pose(arm: ArmModel, scene, environment: Environment, initial=None,
     safe = np.array([r.ok for r in reports])
     trace = np.asarray(trace)
     if not safe.any():
-        return OptimisedPose(None, float("nan"), -1, final, safe, trace, None)
+        return OptimisedPose(None, float("nan"), -1, final, safe, trace, None, qs)
     best = int(np.argmax(np.where(safe, final, -np.inf)))
-    return OptimisedPose(qs[best], float(final[best]), best, final, safe, trace, reports[best])
+    return OptimisedPose(qs[best], float(final[best]), best, final, safe, trace, reports[best], qs)
 
 
 @functools.partial(jax.jit, static_argnames=("margins", "slack", "face_cos", "learning_rate",

@@ -42,9 +42,12 @@ class RenderedObjective(eqx.Module):
 
 
 def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds: float = 1.5,
-                       order: int = 6, tail: bool = True, seed: int = 0, realisations: int = 1) -> RenderedObjective:
-    """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `evaluation_noise` (as
-    `room.render`), the noise gain by the paper's rule on sub-array A (rendered the same way, first realisation).
+                       order: int = 6, tail: bool = True, seed: int = 0, realisations: int = 1,
+                       noise_seed: int | None = None) -> RenderedObjective:
+    """A `RenderedObjective` for a `room.Scene`: `seconds` of `speech`, its noises from `evaluation_noise` (each
+    source's own realisation, as `room.render`; with `noise_seed`, realisation ``noise_seed + k`` of source k's
+    kind instead, a sample of the noise that is not the one evaluated), the noise gain by the paper's rule on
+    sub-array A (rendered the same way, first realisation).
 
     With `tail` the RIRs are as long as the room's RT60 (+ 50 ms) and the images beyond `order` fade into
     the renderer's diffuse stochastic tail, in `realisations` draws from PRNG keys ``seed, seed + 1, ...``
@@ -62,8 +65,9 @@ def rendered_objective(world_scene, pose: PoseScene, speech: np.ndarray, seconds
     if speech.shape[0] < n:
         raise ValueError(f"`speech` must have at least {n} samples ({seconds} s); got {speech.shape[0]}.")
     speech = jnp.asarray(dry_speech(speech, pose.realism))
-    noises = jnp.asarray(np.stack([dry_noise(evaluation_noise(s.kind, n, s.seed), pose.realism)
-                                   for s in world_scene.noises]), jnp.float32)
+    seeds = [s.seed if noise_seed is None else noise_seed + k for k, s in enumerate(world_scene.noises)]
+    noises = jnp.asarray(np.stack([dry_noise(evaluation_noise(s.kind, n, seed), pose.realism)
+                                   for s, seed in zip(world_scene.noises, seeds)]), jnp.float32)
     length = int(np.ceil((0.05 + world_scene.rt60) * SAMPLE_RATE)) if tail else int(0.2 * SAMPLE_RATE)
     if realisations < 1:
         raise ValueError(f"`realisations` must be at least 1; got {realisations}.")

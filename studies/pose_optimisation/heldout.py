@@ -126,7 +126,7 @@ class HeldoutStudy:
                      draws_db=" ".join(f"{v:.3f}" for v in draws[k]),
                      q_deg=" ".join(f"{v:.3f}" for v in np.rad2deg(poses[name]))) for k, name in enumerate(poses)]
 
-    def gains(self, scene: PoseStudyScene, world, poses: dict) -> list[dict]:
+    def gains(self, scene: PoseStudyScene, world, poses: dict, devices=GAIN_DEVICES) -> list[dict]:
         import jax.numpy as jnp
 
         import armear_jax as aj
@@ -140,7 +140,7 @@ class HeldoutStudy:
         pool = [u for u in test if u.voice == voices[scene.index % len(voices)]]
         a, b = pool[(2 * scene.index) % len(pool)], pool[(2 * scene.index + 1) % len(pool)]
         speech, text = np.concatenate([a.load(), np.zeros(4800, np.float32), b.load()]), f"{a.text} {b.text}"
-        devices = {name: R.ArmDevice(tuple(poses[name])) for name in GAIN_DEVICES}
+        devices = {name: R.ArmDevice(tuple(poses[name])) for name in devices}
         ref, rows, heard = aj.REFERENCE_MIC, [], []
         for snr in GAIN_SNRS:
             rendered = R.render(dataclasses.replace(world.scene, snr_db=snr), devices, speech, reference="paper",
