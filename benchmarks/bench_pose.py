@@ -10,6 +10,9 @@ autodiff would run), from the same 16 starts. Prints time, best safe score, and 
 expected-SDR objective (the default; its own search, `EXPECTED_CONFIG`: 8 starts x 60 steps), the SINR proxy
 and the distortion-aware SDR proxy (`objective="sdr"`), each with its time per pose scored. For the rendered objective
 (`rendered_si_sdr`), one `jax.grad` gradient against central finite differences, and the study's refinement.
+For the default search (`search_pose`: the expected-SDR search, then the rendered check of every candidate),
+its two stages, the check batched (`select_pose`, 8 poses per call) against the same jitted SI-SDR called
+one candidate at a time.
 """
 
 from __future__ import annotations
@@ -184,15 +187,63 @@ def bench_rendered(realisations: int = 2, steps: int = 12) -> list[dict]:
                 held_out_end_db=float(after))]
 
 
+def bench_search() -> list[dict]:
+    """`search_pose` as `armear optimise-pose` runs it: the search, then the rendered check of its candidates
+    (`SELECTION_DRAWS` draws, `SELECTION_SECONDS` s), batched, against a loop over the candidates."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    from armear_jax import pose_optimisation as O
+
+    world, model, environment, paper = _setting()
+    scene = O.pose_scene(world.scene, directivity=True, order=O.EXPECTED_ORDER, freqs=O.EXPECTED_BINS)
+    objective = O.selection_objective(world.scene, O.pose_scene(world.scene, directivity=True))
+    O.search_pose(model, scene, objective, environment, paper[None])  # compile both stages
+    start = time.perf_counter()
+    chosen, search = O.search_pose(model, scene, objective, environment, paper[None])
+    total = time.perf_counter() - start
+    safe = chosen.candidates[chosen.safe]
+    start = time.perf_counter()
+    O.select_pose(model, safe, objective, environment)
+    ours = time.perf_counter() - start
+    single = jax.jit(lambda q: O.rendered_si_sdr(model, q, objective))
+    jax.block_until_ready(single(jnp.asarray(safe[0], jnp.float32)))
+    start = time.perf_counter()
+    for q in safe:
+        jax.block_until_ready(single(jnp.asarray(q, jnp.float32)))
+    peer = time.perf_counter() - start
+    draws = int(objective.keys.shape[0])
+    print(f"\nsearch_pose (the default): {len(safe)} safe candidates x {draws} draws of {O.SELECTION_SECONDS} s")
+    print("| stage | time |\n|---|---|")
+    print(f"| whole search_pose (search + check), compiled | {total:.1f} s |")
+    print(f"| ours: the rendered check, select_pose, 8 poses per call | {ours:.1f} s "
+          f"({ours / len(safe) / draws * 1e3:.0f} ms per pose and draw) |")
+    print(f"| peer: the same jitted SI-SDR, one candidate at a time | {peer:.1f} s |")
+    print(f"\nratio (loop / batched): {peer / ours:.2f}x; the chosen pose ({chosen.labels[chosen.index]}) "
+          f"{chosen.score:.2f} dB, the paper's {chosen.scores[0]:.2f} dB")
+    measured = (f"the paper's overall setting; {len(safe)} candidates [{len(safe)}, 7], rendered SI-SDR of "
+                f"{O.SELECTION_SECONDS} s over {draws} draws")
+    return [row("check the candidates by rendering (select_pose)", measured, ours, peer,
+                "the same jitted SI-SDR, one candidate at a time", table="search", search_pose_s=total,
+                candidates=len(safe), draws=draws, ms_per_pose_draw=ours / len(safe) / draws * 1e3,
+                chosen=chosen.labels[chosen.index], chosen_db=chosen.score, paper_db=float(chosen.scores[0]),
+                config=str(dataclasses.asdict(O.EXPECTED_CONFIG)))]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--objectives", nargs="+", default=["expected", "sinr", "sdr"],
                         help="objectives to time (default all three)")
     parser.add_argument("--no-rendered", action="store_true", help="skip the rendered objective's rows")
+    parser.add_argument("--no-search", action="store_true", help="skip the default search's rows (search_pose)")
     args = parser.parse_args()
     print(f"machine: {machine()}", flush=True)
     rows = [r for objective in args.objectives for r in bench(objective)]
+    if not args.no_search:
+        rows += bench_search()
     if not args.no_rendered:
         rows += bench_rendered()
     if args.json:

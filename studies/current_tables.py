@@ -27,9 +27,12 @@ CURRENT = {  # study -> its results folder (relative to studies/<study>/)
     "overall": "results/quick-lab",
     "streaming": "results/quick-lab",  # three tables: ssl.csv, enhancement.csv, moving.csv
     "pose_heldout": "results/heldout-lab",  # the expected-SDR objective and its poses on held-out scenes
+    "pose_selected": "results/selected-lab",  # the search with its rendered check, on fresh held-out scenes
 }
-RESULTS = {"streaming": "ssl.csv", "pose_heldout": "agreement.csv"}  # says a folder has results (else results.csv)
-DIRECTORIES = {"pose_heldout": "pose_optimisation"}  # a study whose folder is another study's (else its name)
+RESULTS = {"streaming": "ssl.csv", "pose_heldout": "agreement.csv",  # says a folder has results (else results.csv)
+           "pose_selected": "agreement.csv"}
+DIRECTORIES = {"pose_heldout": "pose_optimisation",  # a study whose folder is another study's (else its name)
+               "pose_selected": "pose_optimisation"}
 
 
 def _summarise(study: str, folder: Path) -> str:
@@ -45,6 +48,10 @@ def _summarise(study: str, folder: Path) -> str:
         return summarise(folder)
     elif study == "pose_heldout":
         from studies.pose_optimisation.heldout_summary import summarise
+
+        return summarise(folder)
+    elif study == "pose_selected":
+        from studies.pose_optimisation.selected_summary import summarise
 
         return summarise(folder)
     else:

@@ -29,6 +29,7 @@ STUDY_RUNS: dict[str, str] = {
     "overall": "studies/overall/run.py",
     "pose_optimisation": "studies/pose_optimisation/run.py",
     "pose_heldout": "studies/pose_optimisation/heldout.py",
+    "pose_selected": "studies/pose_optimisation/selected.py",
     "reference_selection": "studies/reference_selection/run.py",
     "streaming": "studies/streaming/run.py",
 }

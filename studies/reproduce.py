@@ -1,7 +1,8 @@
 """python -m studies.reproduce FOLDER [--limit 1]
 
 Does a results folder still stand for the code at HEAD? This re-runs the folder's first `--limit` groups (the
-enhancement and min-WER studies), runs (overall) or mixtures (SSL) at this checkout into a scratch folder, with
+enhancement and min-WER studies), runs (overall), mixtures (SSL) or scenes (the held-out pose study, both of its
+CSVs) at this checkout into a scratch folder, with
 the folder's grid, realism and methods, and compares every field of those rows with the folder's own, the
 wall-clock field ``seconds_run`` aside. When every field is equal it records the commit in
 ``FOLDER/reproduced.json``; `studies.provenance.staleness` then counts later changes from that commit, so a
@@ -23,15 +24,22 @@ from pathlib import Path
 from studies import provenance
 
 REPRODUCED = "reproduced.json"
-WALL_CLOCK = {"seconds_run"}  # measured time, not a result
-KEYS = {"enhancement": 7, "min_wer": 8, "overall": 6, "ssl": 5}
+WALL_CLOCK = {"seconds_run", "expected_ms"}  # measured time, not a result
+KEYS = {"enhancement": 7, "min_wer": 8, "overall": 6, "ssl": 5, "pose_heldout": 2}
+TABLES = {"pose_heldout": {"agreement.csv": 2, "gains.csv": 4}}  # a study with several CSVs: file -> key size
+NAMED = {("pose_optimisation", "heldout"): "pose_heldout"}  # (study folder, results-name prefix) -> study
 
 
 def study_of(folder: Path) -> str:
-    """``studies/<study>/results/<name>`` -> ``<study>``; ValueError for a folder elsewhere."""
+    """``studies/<study>/results/<name>`` -> ``<study>`` (``pose_optimisation/results/heldout-*`` ->
+    ``pose_heldout``); ValueError for a folder elsewhere."""
     parts = Path(folder).resolve().parts
-    if len(parts) >= 3 and parts[-2] == "results" and parts[-3] in KEYS:
-        return parts[-3]
+    if len(parts) >= 3 and parts[-2] == "results":
+        for (directory, prefix), study in NAMED.items():
+            if parts[-3] == directory and parts[-1].startswith(prefix):
+                return study
+        if parts[-3] in KEYS:
+            return parts[-3]
     raise ValueError(f"{folder} is not a results folder of a study ({', '.join(KEYS)}): expected "
                      "studies/<study>/results/<name>.")
 
@@ -76,6 +84,10 @@ def _rerun(study: str, folder: Path, scratch: Path, limit: int) -> Path:
         from studies.min_wer.run import run
 
         return run(grid, scratch, batch=batch, limit=limit, realism=realism)
+    if study == "pose_heldout":
+        from studies.pose_optimisation.heldout import run
+
+        return run(scratch, _option(folder, "--split", "heldout"), count=limit, realism=realism)
     from studies.overall.run import run
 
     return run(grid, scratch, limit=limit, realism=realism)
@@ -136,7 +148,11 @@ def main(argv=None) -> int:
     commit = provenance._git(provenance.ROOT, "rev-parse", "--short", "HEAD").stdout.strip()
     with tempfile.TemporaryDirectory() as scratch:
         rerun = _rerun(study, folder, Path(scratch), args.limit)
-        rows, differences = compare(folder / "results.csv", rerun, KEYS[study])
+        rows, differences = 0, []
+        tables = TABLES.get(study)  # the re-run's folder; else its results.csv
+        for name, key_size in (tables or {"results.csv": KEYS[study]}).items():
+            n, found = compare(folder / name, rerun / name if tables else rerun, key_size)
+            rows, differences = rows + n, differences + found
     if differences or rows == 0:
         print(f"{folder}: NOT reproduced at {commit} ({len(differences)} differences in {rows} rows):")
         print("\n".join(differences[:20]))

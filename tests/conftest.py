@@ -64,10 +64,10 @@ def recording(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def optimised_pose(tmp_path_factory):
-    """One `armear optimise-pose` run on `OPTIMISE_SCENE` (the expected-SDR objective, 2 starts x 4 steps,
-    refined 2 steps on the rendered SI-SDR in a room of RT60 0.2 s, whose shorter RIRs halve the refinement's
-    cost), shared by the optimiser's and the pose-file tests: its stdout, the pose file it wrote and that file's
-    JSON."""
+    """One `armear optimise-pose` run on `OPTIMISE_SCENE` (its defaults: the expected-SDR search, here 2 starts x 4
+    steps, then the rendered check of the paper's pose, the starts' ends and 2 neighbours; refined 2 steps on the
+    rendered SI-SDR in a room of RT60 0.2 s, whose shorter RIRs halve the refinement's cost), shared by the
+    optimiser's and the pose-file tests: its stdout, the pose file it wrote and that file's JSON."""
     import json
     import subprocess
     import sys
@@ -75,7 +75,7 @@ def optimised_pose(tmp_path_factory):
     out = tmp_path_factory.mktemp("optimised") / "pose.json"
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")
     run = subprocess.run([sys.executable, "-m", "armear_jax.cli", "optimise-pose", *OPTIMISE_SCENE, "--starts", "2",
-                          "--steps", "4", "--objective", "expected", "--refine", "2", "--realisations", "1",
+                          "--steps", "4", "--select", "2", "--refine", "2", "--realisations", "1",
                           "--rt60", "0.2",
                           "--out", str(out)], capture_output=True, text=True, env=env, timeout=900)
     assert run.returncode == 0, run.stdout + run.stderr

@@ -1,5 +1,7 @@
 """Pose scoring through MJX kinematics and the room model, and the safe multi-start optimiser."""
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -223,12 +225,13 @@ def test_optimise_pose_command_refines_and_writes_a_safe_pose(optimised_pose):
     stdout, out, written = optimised_pose
     assert "paper's IK pose: ok" in stdout and out.with_suffix(".png").stat().st_size > 10_000
     assert "optimising 2 starts x 4 steps" in stdout and "refining 2 poses x 2 steps" in stdout
+    assert re.search(r"selected the (given|start|perturbed) pose among [345] safe candidates", stdout), stdout
     q = A.load_pose_file(out)
     # score_db is the refinement's best safe iterate (the paper's pose is one of its starts), paper_pose_score_db
     # the paper pose's rendered SI-SDR compiled alone: at its ~8.7 dB a relative change d of the MVDR output moves
     # it by about 8.7 d · 10^(8.7/20) ≈ 24 d dB, ≲ 0.01 dB for d up to a few 1e-4 (the loaded solve's cond times
     # eps): the bound is 0.05 dB, as in the refinement test below; losing the start costs more.
-    assert written["objective"] == "expected+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
+    assert written["objective"] == "expected+selected+rendered" and written["score_db"] >= written["paper_pose_score_db"] - 0.05
     environment = A.Environment(talker=(0.75, 1.3, 0.85))
     assert A.check_pose(A.build_arm(), q, environment).ok
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl")

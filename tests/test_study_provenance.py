@@ -142,6 +142,10 @@ def test_reproduce_compares_every_field_but_the_wall_clock(tmp_path):
     rows, differences = reproduce.compare(tmp_path / "a.csv", tmp_path / "c.csv", 2)
     assert rows == 2 and differences == ["('1', 'x') value: folder '0.5', now '0.50000001'", "('3', 'z'): not in the folder"]
     assert reproduce.study_of(tmp_path / "studies" / "ssl" / "results" / "quick-lab") == "ssl"
+    pose = tmp_path / "studies" / "pose_optimisation" / "results"
+    assert reproduce.study_of(pose / "heldout-lab") == "pose_heldout"
+    with pytest.raises(ValueError, match="not a results folder"):  # the pose study's other grids have no re-run
+        reproduce.study_of(pose / "quick")
     folder = tmp_path / "quick-lab"
     folder.mkdir()
     (folder / "provenance.json").write_text(json.dumps({"argv": ["x", "--grid", "wer", "--batch=4"]}))
@@ -176,7 +180,7 @@ def test_each_study_depends_on_its_own_code_and_nothing_it_cannot_see():
     if subprocess.run(["git", "-C", str(provenance.ROOT), "rev-parse", "HEAD"], capture_output=True).returncode:
         pytest.skip("this checkout is not a git repository")
     assert set(provenance.STUDY_RUNS) == {"ssl", "enhancement", "min_wer", "overall", "reference_selection",
-                                          "pose_optimisation", "pose_heldout", "streaming"}
+                                          "pose_optimisation", "pose_heldout", "pose_selected", "streaming"}
     for study, entry in provenance.STUDY_RUNS.items():
         files = provenance.study_files(study)
         code = [f for f in files if f.endswith(".py")]

@@ -1,10 +1,16 @@
-"""`armear optimise-pose`: the arm pose that maximises the predicted MVDR output SINR (``--objective sdr``: the
-distortion-aware SDR proxy; ``--objective expected``: the expected SDR, `pose_optimisation.expected_sdr`) for a
-talker and noise sources, by multi-start gradient ascent through MJX kinematics and the room model; safe or
-nothing. The default stays the SINR proxy: on held-out scenes no objective ranks poses as the rendered SI-SDR
-does (`studies/pose_optimisation/README.md`), and the expected-SDR pose lost to the paper's beyond the arm's reach. ``--refine N`` then takes
-the paper's pose and the proxy's pose N steps further on the rendered objective (`rendered_si_sdr`: 1 s of
-a shipped training sentence, the mean over ``--realisations`` late-reverberation draws) and keeps the best.
+"""`armear optimise-pose`: search for the arm pose that the MVDR at mic 16 serves best, then check the
+candidates by rendering, and write the winner; safe or nothing.
+
+By default the search maximises the expected SDR (``--objective expected``, `pose_optimisation.expected_sdr`)
+by multi-start gradient ascent through MJX kinematics and the room model, and ``--select N`` (default 24)
+then renders the paper's IK pose, every start's end and N random safe neighbours of the paper's pose and the
+optimum on the rendered SI-SDR (`pose_optimisation.select_pose`: 1.5 s of validation speech, a noise
+realisation the scene does not name, ``--realisations`` late-reverberation draws) and keeps the best. No
+closed-form objective ranks held-out poses as the rendered SI-SDR does; the rendered check does
+(`studies/pose_optimisation/README.md`), and since the paper's pose is a candidate the written pose loses to
+it only by the check's own sampling error. ``--objective sinr|sdr`` searches on a fast proxy instead;
+``--select 0`` writes the search's pose unchecked. ``--refine N`` then takes the paper's pose and the chosen
+one N Adam steps further on the rendered objective (1 s of a shipped training sentence) and keeps the best.
 
 Writes a pose file (``{"q_deg", "q_rad", "score_db", "talker_face_m", ...}``, the one format of
 `armear_jax.arm.poses`) that `armear deploy`, `score-pose`, `enhance --pose`, `localize --pose` and
@@ -33,16 +39,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "proxies)")
     parser.add_argument("--face-in-view", type=float, default=None, metavar="DEG",
                         help="keep the face within DEG of the wrist camera's axis")
-    parser.add_argument("--objective", choices=("sinr", "sdr", "expected"), default="sinr",
-                        help="sinr (default): narrow-band output SINR (fast); sdr: distortion-aware SDR proxy at mic "
-                             "16; expected: the MVDR's expected SDR at mic 16 with the renderer's images and tail and "
-                             "the STFT window (about 60 s on a 2-core CPU; on held-out scenes it ranks poses no "
-                             "better than the proxies, studies/pose_optimisation/README.md)")
+    parser.add_argument("--objective", choices=("sinr", "sdr", "expected"), default="expected",
+                        help="what the search maximises: expected (default): the MVDR's expected SDR at mic 16 with "
+                             "the renderer's images and tail and the STFT window (about 40 s on a 2-core CPU); sinr: "
+                             "narrow-band output SINR (fast); sdr: distortion-aware SDR proxy at mic 16")
+    parser.add_argument("--select", type=int, default=None, metavar="N",
+                        help="then choose among the paper's pose, every start's end and N random safe neighbours by "
+                             "the rendered SI-SDR (default 24, about 1 s a candidate on a 2-core CPU; 0: off)")
     parser.add_argument("--refine", type=int, default=0, metavar="N",
                         help="then N Adam steps on the rendered SI-SDR from the paper's and the proxy's pose "
                              "(about 1.5 s a step on a 2-core CPU; default 0: off)")
-    parser.add_argument("--realisations", type=int, default=2, metavar="R",
-                        help="late-reverberation realisations the rendered SI-SDR averages (default 2)")
+    parser.add_argument("--realisations", type=int, default=None, metavar="R",
+                        help="late-reverberation realisations the rendered SI-SDR averages (default 4)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("armear_out/pose.json"),
                         help='pose file to write (JSON {"q_deg", "q_rad", ...}; default armear_out/pose.json)')
@@ -57,9 +65,11 @@ def run(args: argparse.Namespace) -> int:
     defaults = O.EXPECTED_CONFIG if args.objective == "expected" else O.OptimiseConfig()
     args.starts = defaults.starts if args.starts is None else args.starts
     args.steps = defaults.steps if args.steps is None else args.steps
-    if args.starts < 1 or args.steps < 1 or args.refine < 0 or args.realisations < 1:
-        print(f"{PROG}: --starts, --steps and --realisations must be at least 1 and --refine at least 0; got "
-              f"{args.starts}, {args.steps}, {args.realisations} and {args.refine}.")
+    args.select = O.SEARCH_PERTURBATIONS if args.select is None else args.select
+    args.realisations = O.SELECTION_DRAWS if args.realisations is None else args.realisations
+    if args.starts < 1 or args.steps < 1 or args.refine < 0 or args.select < 0 or args.realisations < 1:
+        print(f"{PROG}: --starts, --steps and --realisations must be at least 1, --refine and --select at least 0; "
+              f"got {args.starts}, {args.steps}, {args.realisations}, {args.refine} and {args.select}.")
         return 2
     try:
         world, scene, model, environment = scene_from_arguments(args)
@@ -78,18 +88,27 @@ def run(args: argparse.Namespace) -> int:
                                  seed=args.seed, objective=args.objective)
     print(f"optimising {args.starts} starts x {args.steps} steps ...", flush=True)
     start = time.perf_counter()
-    result = O.optimise_pose(model, scene, environment, initial, config=config)
+    if args.select:
+        result, chosen = _search_and_select(args, world, model, environment, scene, initial, config)
+    else:
+        result, chosen = O.optimise_pose(model, scene, environment, initial, config=config), None
     seconds = time.perf_counter() - start
-    print(f"done in {seconds:.1f} s (with compilation); {int(result.safe.sum())} of {args.starts} starts ended safe")
     _plot(args.out.with_suffix(".png"), result, paper_score)
+    print(f"done in {seconds:.1f} s (with compilation); {int(result.safe.sum())} of {args.starts} starts ended safe")
+    objective = args.objective
+    if chosen is not None:
+        paper = None if initial is None or not chosen.safe[0] else float(chosen.scores[0])
+        print(f"selected the {chosen.labels[chosen.index]} pose among {int(chosen.safe.sum())} safe candidates: "
+              f"rendered SI-SDR {chosen.score:.2f} dB" + ("" if paper is None else f", the paper's pose {paper:.2f} dB"))
+        result, paper_score = result._replace(q=chosen.q, score=chosen.score, report=chosen.report), paper
+        objective = f"{args.objective}+selected"
     if result.q is None:
         print(f"{PROG}: no start ended in a safe pose; nothing written. Try more --starts or check the scene.")
         return 1
-    objective = args.objective
     refined = _refine(args, world, model, environment, plan, result) if args.refine else None
     if refined is not None:
         result, paper_score = refined
-        objective = f"{args.objective}+rendered"
+        objective = f"{objective}+rendered"
     A.save_pose_file(args.out, result.q, score_db=result.score, paper_pose_score_db=paper_score,
                      chosen_by="armear optimise-pose", objective=objective, talker_face_m=list(world.face),
                      noises=[{"position_m": list(n.position), "kind": n.kind} for n in world.scene.noises],
@@ -98,6 +117,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"optimised pose (deg) {np.rad2deg(result.q).round(2).tolist()}: predicted {result.score:.2f} dB{gain}")
     print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
     return 0
+
+
+def _search_and_select(args, world, model, environment, scene, initial, config):
+    """`search_pose`: the search's `OptimisedPose` and the `SelectedPose` (None when no candidate is safe)."""
+    from armear_jax import pose_optimisation as O
+    from armear_jax.room.realism import realism_preset
+
+    rendered = O.pose_scene(world.scene, directivity=True, realism=realism_preset(args.realism))
+    objective = O.selection_objective(world.scene, rendered, realisations=args.realisations, seed=args.seed)
+    chosen, search = O.search_pose(model, scene, objective, environment, initial, config=config,
+                                   perturbations=args.select, seed=args.seed)
+    return search, None if chosen.q is None else chosen
 
 
 def _refine(args, world, model, environment, plan, proxy):
