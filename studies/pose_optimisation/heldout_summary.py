@@ -24,6 +24,7 @@ from studies.stats import bootstrap_mean, bootstrap_ratio, format_interval
 OBJECTIVES = {"expected_db": "expected SDR", "sdr_db": "SDR proxy (distortion-aware)",
               "sinr_db": "SINR proxy"}
 NEAR = ("paper", "expected", *(f"perturbed_{k}" for k in range(1, 6)))  # the arm-near poses: the hard ranking
+LABELS = {"expected": "expected-SDR pose", "selected": "selected pose"}
 DISTANCE_BINS = ((0.0, 1.3, "within reach (< 1.3 m)"), (1.3, 2.0, "1.3-2 m"), (2.0, 9.0, "beyond reach (> 2 m)"))
 
 
@@ -176,17 +177,18 @@ def _scene_row(agreement_row) -> dict:
     return {"face": scene.face, "noises": [p for _, p, _ in scene.noises], "scene": scene}
 
 
-def exploits(scenes: dict) -> str:
-    """Mean features of the paper's and the expected-SDR pose over the scenes, and their paired difference."""
+def exploits(scenes: dict, device: str = "expected") -> str:
+    """Mean features of the paper's pose and `device` (the expected-SDR pose) over the scenes, and their paired
+    difference."""
     from armear_jax import arm as A
 
     model = A.build_arm()
     table = {}
     for poses in scenes.values():
-        if "expected" not in poses or "paper" not in poses:
+        if device not in poses or "paper" not in poses:
             continue
         info = _scene_row(poses["paper"])
-        for name in ("paper", "expected"):
+        for name in ("paper", device):
             q = np.deg2rad(np.array(poses[name]["q_deg"].split(), float))
             for key, value in _features(model, info, q).items():
                 table.setdefault((name, key), []).append(value)
@@ -195,16 +197,17 @@ def exploits(scenes: dict) -> str:
               "ref_to_noise_m": "mic 16 to the nearest noise loudspeaker (m)"}
     lines = []
     for key, label in labels.items():
-        paper, ours = np.array(table[("paper", key)]), np.array(table[("expected", key)])
+        paper, ours = np.array(table[("paper", key)]), np.array(table[(device, key)])
         lines.append(f"| {label} | {paper.mean():.2f} | {ours.mean():.2f} | "
                      f"{format_interval(*bootstrap_mean(ours - paper), digits=2, signed=True)} |")
-    return ("| feature | paper's pose | expected-SDR pose | difference [95 % CI] |\n|---|---|---|---|\n"
+    return (f"| feature | paper's pose | {LABELS[device]} | difference [95 % CI] |\n|---|---|---|---|\n"
             + "\n".join(lines))
 
 
-def breakdown(scenes: dict, out: Path) -> str:
+def breakdown(scenes: dict, out: Path, device: str = "expected", figure: str = "poses_by_scene_type.png") -> str:
     """Per-pose breakdown of the objective in one scene of each distance class: target, distortion and residual
-    noise powers (dB re the target) for the paper's and the expected-SDR pose; and the pose figure."""
+    noise powers (dB re the target) for the paper's pose and `device` (the expected-SDR pose); and the pose
+    figure, `out` / `figure`."""
     import jax.numpy as jnp
     import matplotlib
 
@@ -220,7 +223,7 @@ def breakdown(scenes: dict, out: Path) -> str:
     model = A.build_arm()
     chosen = {}
     for name, poses in scenes.items():
-        if "expected" not in poses:
+        if device not in poses:
             continue
         distance = float(poses["paper"]["distance"])
         for lo, hi, label in DISTANCE_BINS:
@@ -234,7 +237,7 @@ def breakdown(scenes: dict, out: Path) -> str:
         world = scene.world(float(poses["paper"]["snr_db"]))
         pose_scene = O.pose_scene(world.scene, directivity=True, realism=LAB, order=O.EXPECTED_ORDER,
                                   freqs=O.EXPECTED_BINS)
-        for name, colour in (("paper", "tab:orange"), ("expected", "tab:blue")):
+        for name, colour in (("paper", "tab:orange"), (device, "tab:blue")):
             q = np.deg2rad(np.array(poses[name]["q_deg"].split(), float))
             frames = A.forward_kinematics(model, jnp.asarray(q, jnp.float32))
             links = arm_scatterers(model, frames, dtype=jnp.float32)
@@ -261,9 +264,9 @@ def breakdown(scenes: dict, out: Path) -> str:
             ax.set_aspect("equal", adjustable="datalim")
         axes[0, column].set_title(f"{scene.name}: {label}, RT60 {scene.rt60:.2f} s")
         axes[0, column].legend(fontsize=7)
-    fig.suptitle("paper's pose (orange), expected-SDR pose (blue), * mic 16\nplan view (top), side view (bottom)")
+    fig.suptitle(f"paper's pose (orange), {LABELS[device]} (blue), * mic 16\nplan view (top), side view (bottom)")
     fig.tight_layout()
-    fig.savefig(out / "poses_by_scene_type.png", dpi=100)
+    fig.savefig(out / figure, dpi=100)
     plt.close(fig)
     return ("| scene | pose | distortion (dB re target) | residual noise (dB re target) | expected SDR (dB) | "
             "rendered SI-SDR, mean of draws (dB) |\n|---|---|---|---|---|---|\n" + "\n".join(lines))

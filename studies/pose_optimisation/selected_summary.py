@@ -4,7 +4,8 @@ the paper's, with intervals.
 
     python -m studies.pose_optimisation.selected_summary studies/pose_optimisation/results/selected-lab
 
-Writes ``summary.md`` and ``selected_gain_vs_distance.png`` next to the CSVs, recomputed from them.
+Writes ``summary.md``, ``selected_gain_vs_distance.png`` and ``selected_poses_by_scene_type.png`` next to the
+CSVs, recomputed from them (the pose features and figure from the joint angles the rows recorded).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from armear_jax._blocks import write_atomic
-from studies.pose_optimisation.heldout_summary import (_by_scene, _draws, _pairwise, _rows, by_distance, gains_table,
-                                                       reliability)
+from studies.pose_optimisation.heldout_summary import (_by_scene, _draws, _pairwise, _rows, breakdown, by_distance,
+                                                       exploits, gains_table, reliability)
 from studies.provenance import stale_header, summary_target
 from studies.stats import bootstrap_mean, format_interval
 
@@ -119,6 +120,11 @@ def summarise(out) -> str:
                       by_distance(gains, device), ""]
         parts += ["![gain against distance](selected_gain_vs_distance.png)", ""]
         _figure(gains, target)
+    parts += ["#### What the selected pose exploits", "", exploits(scenes, "selected"), "",
+              "Per-pose breakdown of the expected SDR (its model of distortion and residual noise) in one scene of "
+              "each distance class, beside the rendered reference:", "",
+              breakdown(scenes, target, "selected", "selected_poses_by_scene_type.png"), "",
+              "![poses by scene type](selected_poses_by_scene_type.png)", ""]
     text = "\n".join(parts).lstrip("\n")
     write_atomic(target / "summary.md", text)
     return text
