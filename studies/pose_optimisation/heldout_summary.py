@@ -54,11 +54,13 @@ def _pairwise(predicted, reference) -> tuple[int, int]:
     return agree, total
 
 
-def agreement_table(scenes: dict) -> tuple[str, dict]:
-    """The rank-agreement table (markdown) and its numbers."""
+def agreement_table(scenes: dict, objectives: dict = OBJECTIVES, near: tuple = NEAR,
+                    kinds: tuple = ("all ten poses", "the seven arm poses near the face")) -> tuple[str, dict]:
+    """The rank-agreement table (markdown) and its numbers: each of `objectives` (column -> label) against the
+    mean of the rendered draws, over all poses and over the `near` ones (the rows' `kinds`)."""
     numbers, lines = {}, []
-    for poses_kind, names in (("all ten poses", None), ("the seven arm poses near the face", NEAR)):
-        for column, label in OBJECTIVES.items():
+    for poses_kind, names in zip(kinds, (None, near)):
+        for column, label in objectives.items():
             rhos, agree, total = [], 0, 0
             for poses in scenes.values():
                 chosen = [p for p in poses if names is None or p in names]

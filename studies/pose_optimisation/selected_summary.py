@@ -14,40 +14,24 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-from scipy.stats import spearmanr
-
 from armear_jax._blocks import write_atomic
-from studies.pose_optimisation.heldout_summary import (_by_scene, _draws, _pairwise, _rows, breakdown, by_distance,
-                                                       exploits, gains_table, reliability)
+from studies.pose_optimisation.heldout_summary import (
+    _by_scene,
+    _draws,
+    _rows,
+    agreement_table,
+    breakdown,
+    by_distance,
+    exploits,
+    gains_table,
+    reliability,
+)
 from studies.provenance import stale_header, summary_target
 from studies.stats import bootstrap_mean, format_interval
 
 OBJECTIVES = {"selection_db": "the selection's rendered check (4 draws, 1.5 s of validation speech)",
               "expected_db": "expected SDR", "sdr_db": "SDR proxy", "sinr_db": "SINR proxy"}
 NEAR = ("paper", "expected", "selected", *(f"perturbed_{k}" for k in range(1, 6)))
-
-
-def agreement_table(scenes: dict) -> tuple[str, dict]:
-    """Spearman (mean over scenes, 95 % CI) and pairwise agreement of each objective with the reference, over all
-    poses and over the arm poses near the face."""
-    numbers, lines = {}, []
-    for kind, names in (("all eleven poses", None), ("the eight arm poses near the face", NEAR)):
-        for column, label in OBJECTIVES.items():
-            rhos, agree, total = [], 0, 0
-            for poses in scenes.values():
-                chosen = [p for p in poses if names is None or p in names]
-                reference = np.array([_draws(poses[p]).mean() for p in chosen])
-                predicted = np.array([float(poses[p][column]) for p in chosen])
-                rhos.append(spearmanr(predicted, reference)[0])
-                a, t = _pairwise(predicted, reference)
-                agree, total = agree + a, total + t
-            rho = bootstrap_mean(rhos)
-            numbers[(kind, column)] = (rho, agree / max(total, 1))
-            lines.append(f"| {kind} | {label} | {format_interval(*rho, digits=2)} | "
-                         f"{100 * agree / max(total, 1):.0f} % of {total} |")
-    return ("| poses | objective | Spearman with the rendered SI-SDR, mean over scenes [95 % CI] | pairwise agreement |"
-            "\n|---|---|---|---|\n" + "\n".join(lines)), numbers
 
 
 def reference_gains(scenes: dict) -> str:
@@ -95,7 +79,7 @@ def summarise(out) -> str:
     done = {r["scene"] for r in gains if r["device"] == "selected"}
     scenes = {name: poses for name, poses in scenes.items() if name in done}  # both parts complete
     gains = [r for r in gains if r["scene"] in done]
-    table, _ = agreement_table(scenes)
+    table, _ = agreement_table(scenes, OBJECTIVES, NEAR, ("all eleven poses", "the eight arm poses near the face"))
     stable = reliability(scenes)
     sources = Counter(next(iter(p.values()))["chosen_from"] for p in scenes.values())
     candidates = [int(next(iter(p.values()))["candidates"]) for p in scenes.values()]
