@@ -230,6 +230,16 @@ def pose(results: dict) -> str:
              f"{refine['held_out_start_db']:.2f} -> {refine['held_out_end_db']:.2f} dB",
              f"{seconds(refine['ours_s'])} (compile {compile_time(refine['compile_s'])})"]]))
         parts[-1] = f"What: {grad['measured']}.\n\n" + parts[-1]
+    for r in rows_of(results, "search"):  # the default search: the expected-SDR search, then the rendered check
+        parts.append(f"What: {r['measured']}.\n\n" + table(["search_pose (`armear optimise-pose`'s default)", "time"], [
+            ["the whole search_pose: the expected-SDR search, then the rendered check (compiled)",
+             seconds(r["search_pose_s"])],
+            [f"ours: {r['task']}, 8 poses per call", f"**{seconds(r['ours_s'])}** "
+             f"({r['ms_per_pose_draw']:.0f} ms per pose and draw)"],
+            [f"peer: {r['peer']}", seconds(r["peer_s"])],
+            ["ratio (loop / batched)", times(speedup(r))],
+            [f"chosen: the {r['chosen']} pose, {r['chosen_db']:.2f} dB rendered; the paper's pose "
+             f"{r['paper_db']:.2f} dB", ""]]))
     return "\n\n".join(parts)
 
 

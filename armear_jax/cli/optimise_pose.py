@@ -98,8 +98,9 @@ def run(args: argparse.Namespace) -> int:
     objective = args.objective
     if chosen is not None:
         paper = None if initial is None or not chosen.safe[0] else float(chosen.scores[0])
+        versus = "" if paper is None else f", the paper's pose {paper:.2f} dB"
         print(f"selected the {chosen.labels[chosen.index]} pose among {int(chosen.safe.sum())} safe candidates: "
-              f"rendered SI-SDR {chosen.score:.2f} dB" + ("" if paper is None else f", the paper's pose {paper:.2f} dB"))
+              f"rendered SI-SDR {chosen.score:.2f} dB{versus}")
         result, paper_score = result._replace(q=chosen.q, score=chosen.score, report=chosen.report), paper
         objective = f"{args.objective}+selected"
     if result.q is None:
