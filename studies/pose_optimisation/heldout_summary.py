@@ -274,6 +274,14 @@ def breakdown(scenes: dict, out: Path, device: str = "expected", figure: str = "
             "rendered SI-SDR, mean of draws (dB) |\n|---|---|---|---|---|---|\n" + "\n".join(lines))
 
 
+def gain_points(gains: list[dict], device: str, masks: str) -> list[tuple[float, float]]:
+    """``(talker distance, SI-SDR gain of `device` over the paper's pose)`` for every (scene, SNR) row."""
+    index = {(r["scene"], r["snr_db"], r["device"], r["masks"]): r for r in gains}
+    return [(float(r["distance"]), float(r["si_sdr_db"]) - float(index[(r["scene"], r["snr_db"], "paper", masks)]
+                                                                 ["si_sdr_db"]))
+            for r in gains if r["device"] == device and r["masks"] == masks]
+
+
 def _figures(scenes: dict, gains: list[dict], out: Path) -> None:
     import matplotlib
 
@@ -292,11 +300,8 @@ def _figures(scenes: dict, gains: list[dict], out: Path) -> None:
     fig.savefig(out / "objective_vs_rendered.png", dpi=100)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    index = {(r["scene"], r["snr_db"], r["device"], r["masks"]): r for r in gains}
     for masks, marker in (("oracle", "o"), ("dnn", "^")):
-        points = [(float(r["distance"]), float(r["si_sdr_db"]) - float(index[(r["scene"], r["snr_db"], "paper", masks)]
-                                                                      ["si_sdr_db"]))
-                  for r in gains if r["device"] == "expected" and r["masks"] == masks]
+        points = gain_points(gains, "expected", masks)
         if points:
             ax.scatter(*zip(*points), marker=marker, alpha=0.6, label=f"{masks} masks")
     ax.axhline(0, color="k", lw=0.8)

@@ -23,6 +23,7 @@ from studies.pose_optimisation.heldout_summary import (
     breakdown,
     by_distance,
     exploits,
+    gain_points,
     gains_table,
     reliability,
 )
@@ -51,13 +52,10 @@ def _figure(gains: list[dict], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    index = {(r["scene"], r["snr_db"], r["device"], r["masks"]): r for r in gains}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, masks in zip(axes, ("oracle", "dnn")):
         for device, marker in (("selected", "o"), ("expected", "x")):
-            points = [(float(r["distance"]), float(r["si_sdr_db"]) - float(
-                index[(r["scene"], r["snr_db"], "paper", masks)]["si_sdr_db"]))
-                for r in gains if r["device"] == device and r["masks"] == masks]
+            points = gain_points(gains, device, masks)
             if points:
                 ax.scatter(*zip(*points), marker=marker, alpha=0.6, label=f"{device} pose")
         ax.axhline(0, color="k", lw=0.8)
